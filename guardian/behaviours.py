@@ -1,0 +1,111 @@
+"""Behaviours as navigation intents (paper section 4.2).
+
+- goal: hand the rover back to its task (drive to the delivery goal at v).
+- flee: drive to the delivery goal at the escape speed 2v.
+- protean: sub-goals on randomized headings that avoid the pursuer, at 2v
+  (protean flight after Araiza-Illan et al. 2012).
+- refuge: drive to the nearest hideaway at 2v.
+- thanatosis: hold still.
+- autotomy: release the parcel (once), then flee.
+Randomness comes from the generator passed in, never from a global.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from guardian.config import BehaviourConfig
+from guardian.events import Behaviour, GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
+
+
+def bearing(origin: Vec2, target: Vec2) -> float:
+    """Bearing from origin to target in the NED plane: 0 = north, pi/2 = east."""
+    return math.atan2(target[1] - origin[1], target[0] - origin[0])
+
+
+def angle_between(a: float, b: float) -> float:
+    """Absolute difference of two angles, in [0, pi]."""
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
+
+
+def offset(origin: Vec2, heading: float, distance: float) -> Vec2:
+    return (origin[0] + distance * math.cos(heading), origin[1] + distance * math.sin(heading))
+
+
+def nearest(origin: Vec2, places: tuple[Vec2, ...]) -> Vec2 | None:
+    if not places:
+        return None
+    return min(places, key=lambda p: (p[0] - origin[0]) ** 2 + (p[1] - origin[1]) ** 2)
+
+
+class BehaviourPlanner:
+    """Turns the trigger's behaviour into intents; keeps protean sub-goals and the parcel state."""
+
+    def __init__(self, config: BehaviourConfig, rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        self.subgoal: Vec2 | None = None
+        self.subgoal_t = -math.inf
+        self.parcel_released = False
+
+    def plan(
+        self,
+        behaviour: Behaviour,
+        t: float,
+        rover: Vec2,
+        threat: Vec2 | None,
+        goal: Vec2 | None,
+        refuges: tuple[Vec2, ...],
+    ) -> list[Intent]:
+        escape = self.config.escape_speed_mps
+        if behaviour is not Behaviour.PROTEAN:
+            self.subgoal = None
+        if behaviour is Behaviour.GOAL:
+            return [ResumeTask()]
+        if behaviour is Behaviour.THANATOSIS:
+            return [Hold()]
+        if behaviour is Behaviour.PROTEAN:
+            return [GoTo(self._protean_subgoal(t, rover, threat, goal), escape, behaviour)]
+        if behaviour is Behaviour.REFUGE:
+            hideaway = nearest(rover, refuges)
+            if hideaway is not None:
+                return [GoTo(hideaway, escape, behaviour)]
+            # No hideaway known: fleeing is the closest thing to hiding.
+        intents: list[Intent] = []
+        if behaviour is Behaviour.AUTOTOMY and self.config.autotomy_allowed and not self.parcel_released:
+            self.parcel_released = True
+            intents.append(ReleaseParcel())
+        intents.append(GoTo(self._escape_target(rover, threat, goal), escape, behaviour))
+        return intents
+
+    def _escape_target(self, rover: Vec2, threat: Vec2 | None, goal: Vec2 | None) -> Vec2:
+        if goal is not None:
+            return goal
+        away = bearing(threat, rover) if threat is not None else 0.0
+        return offset(rover, away, self.config.protean.step_m)
+
+    def _protean_subgoal(self, t: float, rover: Vec2, threat: Vec2 | None, goal: Vec2 | None) -> Vec2:
+        protean = self.config.protean
+        reached = self.subgoal is not None and math.dist(rover, self.subgoal) <= protean.arrive_m
+        if self.subgoal is None or reached or t - self.subgoal_t >= protean.replan_s:
+            self.subgoal = offset(rover, self._protean_heading(rover, threat, goal), protean.step_m)
+            self.subgoal_t = t
+        return self.subgoal
+
+    def _protean_heading(self, rover: Vec2, threat: Vec2 | None, goal: Vec2 | None) -> float:
+        protean = self.config.protean
+        threat_bearing = bearing(rover, threat) if threat is not None else None
+        if goal is not None:
+            base = bearing(rover, goal)
+        else:
+            base = threat_bearing + math.pi if threat_bearing is not None else 0.0
+        spread = math.radians(protean.max_deviation_deg)
+        cone = math.radians(protean.avoid_cone_deg)
+        for _ in range(8):
+            heading = base + self.rng.uniform(-spread, spread)
+            if threat_bearing is None or angle_between(heading, threat_bearing) >= cone:
+                return heading
+        # Every draw pointed at the pursuer: run straight away from it.
+        return threat_bearing + math.pi

@@ -1,0 +1,234 @@
+"""Typed, frozen configuration loaded from TOML.
+
+Every parameter the paper names keeps its name in a comment. A bad value is
+refused at load time with the file, the dotted key and the reason
+(:class:`ConfigError`). A file may ``extends = "other.toml"`` (relative to
+itself) and override only what differs.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from guardian.events import RESPONSES, Behaviour
+
+
+class ConfigError(ValueError):
+    """A configuration file or value that cannot be used."""
+
+    def __init__(self, source: str, key: str, reason: str):
+        self.source, self.key, self.reason = source, key, reason
+        super().__init__(f"{source}: {key}: {reason}")
+
+
+class Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+
+class WindowConfig(Frozen):
+    """How a slope factor samples its signal and fits a slope (paper eq. 6)."""
+
+    samples: int = Field(5, ge=2, le=1000)  # five consecutive samples in the paper
+    period_s: float = Field(1.0, gt=0)  # one sample per second in the paper
+    window: Literal["sliding", "block"] = "sliding"  # block = non-overlapping, as the authors' code
+    # "ols": least-squares slope against time (what the authors' code computed);
+    # "as-printed": eq. 6 exactly, dividing by the spread of the values instead of the times.
+    slope: Literal["ols", "as-printed"] = "ols"
+    # "seconds": t_i in seconds; "sample_index": t_i = 1..n as the paper's mu_t = 3 implies.
+    time_axis: Literal["seconds", "sample_index"] = "seconds"
+
+
+class SlopeFactorConfig(WindowConfig):
+    enabled: bool = True
+    weight: float = Field(25.0, ge=0)  # w_i in eq. 1 (0.25 printed; 25 in the authors' code)
+    beta: float = Field(ge=0)  # beta_d, beta_p or beta_v
+
+
+class ApproachSpeedConfig(SlopeFactorConfig):
+    beta: float = Field(0.25, ge=0)  # beta_v = 1/4
+    period_s: float = Field(2.0, gt=0)  # v(t) from distance samples 2 s apart
+    # The authors' first window saw the distance jump from 0 (no reading yet) to d0.
+    startup_jump: bool = False
+
+
+class BatteryFactorConfig(Frozen):
+    enabled: bool = True
+    weight: float = Field(25.0, ge=0)  # w_b
+    beta: float = Field(0.01, ge=0)  # beta_b = 1/100, applied to b(t) = 100 - remaining %
+
+
+class RiskConfig(Frozen):
+    distance: SlopeFactorConfig = SlopeFactorConfig(beta=1 / 14)  # r_d, beta_d = 1/14, s = 100/d
+    sound: SlopeFactorConfig = SlopeFactorConfig(beta=1 / 8)  # r_p, beta_p = 1/8, p = 60/d
+    approach_speed: ApproachSpeedConfig = ApproachSpeedConfig()  # r_v
+    battery: BatteryFactorConfig = BatteryFactorConfig()  # r_b
+    threat_timeout_s: float = Field(5.0, gt=0)  # a threat unseen this long stops counting
+
+
+class Thresholds(Frozen):
+    flee: float | None = 20.0  # gamma_flee (0.2 printed, 20 on the authors' x100 scale)
+    protean: float | None = 30.0  # gamma_prot
+    refuge: float | None = 40.0  # gamma_ref
+    thanatosis: float | None = None
+    autotomy: float | None = None
+
+    def of(self, behaviour: Behaviour) -> float | None:
+        return getattr(self, behaviour.value)
+
+    @model_validator(mode="after")
+    def _paper_order(self) -> Thresholds:
+        # The paper requires gamma_flee <= gamma_prot <= gamma_ref.
+        chain = [(name, getattr(self, name)) for name in ("flee", "protean", "refuge")]
+        present = [(n, v) for n, v in chain if v is not None]
+        for (lo_name, lo), (hi_name, hi) in zip(present, present[1:]):
+            if lo > hi:
+                raise ValueError(f"gamma_{lo_name} ({lo}) must not exceed gamma_{hi_name} ({hi})")
+        return self
+
+
+#: The paper's configurations (section 5.1): A = flee, protean, refuge; B = flee; C = none.
+CONFIGURATIONS: dict[str, tuple[Behaviour, ...]] = {
+    "A": (Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE),
+    "B": (Behaviour.FLEE,),
+    "C": (),
+}
+
+
+class TriggerConfig(Frozen):
+    enabled: tuple[Behaviour, ...] = CONFIGURATIONS["A"]
+    thresholds: Thresholds = Thresholds()
+    # Time a behaviour runs before risk may change it (the paper re-evaluates "after some time").
+    min_dwell_s: float = Field(0.0, ge=0)
+    # De-escalate only once risk is this far below the threshold that raised it.
+    hysteresis: float = Field(0.0, ge=0)
+
+    @field_validator("enabled")
+    @classmethod
+    def _responses_only(cls, enabled: tuple[Behaviour, ...]) -> tuple[Behaviour, ...]:
+        if Behaviour.GOAL in enabled:
+            raise ValueError("'goal' is the task, not a response; list responses only")
+        if len(set(enabled)) != len(enabled):
+            raise ValueError("a behaviour is listed twice")
+        return enabled
+
+    @model_validator(mode="after")
+    def _enabled_have_thresholds(self) -> TriggerConfig:
+        for behaviour in self.enabled:
+            if self.thresholds.of(behaviour) is None:
+                raise ValueError(f"behaviour '{behaviour}' is enabled but thresholds.{behaviour} is not set")
+        return self
+
+
+class ProteanConfig(Frozen):
+    """Protean flight: sub-goals on randomized headings that avoid the pursuer (Araiza-Illan 2012)."""
+
+    step_m: float = Field(2.0, gt=0)  # distance to each sub-goal
+    max_deviation_deg: float = Field(90.0, ge=0, le=180)  # random spread around the goal bearing
+    avoid_cone_deg: float = Field(45.0, ge=0, lt=180)  # never head within this of the pursuer
+    replan_s: float = Field(3.0, gt=0)  # a fresh sub-goal at least this often
+    arrive_m: float = Field(0.3, gt=0)
+
+
+class BehaviourConfig(Frozen):
+    cruise_speed_mps: float = Field(0.5, gt=0)  # v, the rover's task speed
+    escape_speed_factor: float = Field(2.0, gt=0)  # responses run at 2v
+    protean: ProteanConfig = ProteanConfig()
+    autotomy_allowed: bool = True  # may the guardian release the parcel at all
+
+    @property
+    def escape_speed_mps(self) -> float:
+        return self.cruise_speed_mps * self.escape_speed_factor
+
+
+class GuardianConfig(Frozen):
+    risk: RiskConfig = RiskConfig()
+    trigger: TriggerConfig = TriggerConfig()
+    behaviours: BehaviourConfig = BehaviourConfig()
+
+    def with_configuration(self, name: str) -> GuardianConfig:
+        """This configuration with the trigger restricted to the paper's configuration A, B or C."""
+        if name not in CONFIGURATIONS:
+            raise ConfigError("<configuration>", "configuration", f"unknown '{name}', expected one of {sorted(CONFIGURATIONS)}")
+        trigger = self.trigger.model_copy(update={"enabled": CONFIGURATIONS[name]})
+        return self.model_copy(update={"trigger": TriggerConfig.model_validate(trigger.model_dump())})
+
+
+# ------------------------------------------------------------------ loading
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML file as a dict, with ``extends`` chains merged (the child wins)."""
+    path = Path(path)
+    return _read_toml(path, seen=())
+
+
+def _read_toml(path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
+    resolved = path.resolve()
+    if resolved in seen:
+        raise ConfigError(str(path), "extends", "files extend each other in a loop")
+    try:
+        with open(path, "rb") as handle:
+            data = tomllib.load(handle)
+    except FileNotFoundError:
+        raise ConfigError(str(path), "<file>", "no such file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(str(path), "<file>", f"not valid TOML: {error}") from None
+    parent = data.pop("extends", None)
+    if parent is None:
+        return data
+    if not isinstance(parent, str):
+        raise ConfigError(str(path), "extends", "must be a file name")
+    base = _read_toml(path.parent / parent, seen + (resolved,))
+    return deep_merge(base, data)
+
+
+def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = deep_merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def validate(model: type[BaseModel], data: dict[str, Any], source: str, prefix: str = "") -> Any:
+    """``model.model_validate(data)``, turning the first failure into a :class:`ConfigError`."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        key = ".".join(str(part) for part in (prefix, *first["loc"]) if part != "")
+        reason = first["msg"]
+        if first["type"] == "extra_forbidden":
+            reason = "unknown key"
+        elif "input" in first and not isinstance(first["input"], dict):
+            reason = f"{reason} (got {first['input']!r})"
+        raise ConfigError(source, key or "<root>", reason) from None
+
+
+GUARDIAN_SECTIONS = frozenset(GuardianConfig.model_fields)
+
+
+def split_sections(data: dict[str, Any], source: str, allowed_extra: frozenset[str]) -> tuple[dict, dict]:
+    """Separate the guardian's sections from the others a preset may carry (e.g. ``world``)."""
+    ours, extra = {}, {}
+    for key, value in data.items():
+        if key in GUARDIAN_SECTIONS:
+            ours[key] = value
+        elif key in allowed_extra:
+            extra[key] = value
+        else:
+            raise ConfigError(source, key, "unknown key")
+    return ours, extra
+
+
+def load_config(path: str | Path, allowed_extra: frozenset[str] = frozenset({"world"})) -> tuple[GuardianConfig, dict]:
+    """Load a preset: the guardian's configuration, plus the raw extra sections it carries."""
+    source = str(path)
+    ours, extra = split_sections(read_toml(path), source, allowed_extra)
+    return validate(GuardianConfig, ours, source), extra

@@ -1,0 +1,126 @@
+"""GuardianCore: events in, intents out. No I/O, no clock, no global randomness.
+
+``handle(event, now)`` is the whole interface. The daemon calls it with the
+autopilot's clock, the campaign with simulated time, replay with log time;
+the same events in the same order give the same intents.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from guardian.behaviours import BehaviourPlanner
+from guardian.config import GuardianConfig
+from guardian.events import (
+    Behaviour,
+    Event,
+    Intent,
+    MissionGoal,
+    OwnState,
+    Refuges,
+    ReleaseParcel,
+    ThreatPosition,
+    Tick,
+    Vec2,
+    Vec3,
+)
+from guardian.risk import RiskAssessment, RiskModel
+from guardian.threats import LatestReadings
+from guardian.trigger import DONE, END, State, Trigger
+
+#: Positions further than this from home are not a rover's or a nearby threat's (a corrupt value).
+MAX_RANGE_M = 100_000.0
+
+
+def plausible(values: tuple[float, ...]) -> bool:
+    return all(math.isfinite(v) and abs(v) <= MAX_RANGE_M for v in values)
+
+
+class GuardianCore:
+    def __init__(self, config: GuardianConfig, rng: np.random.Generator, start_t: float = 0.0):
+        self.config = config
+        self.risk = RiskModel(config.risk, start_t)
+        self.trigger = Trigger(config.trigger)
+        self.planner = BehaviourPlanner(config.behaviours, rng)
+        self.threats = LatestReadings()
+        self.own: OwnState | None = None
+        self.goal: Vec2 | None = None
+        self.refuges: tuple[Vec2, ...] = ()
+        self.assessment = RiskAssessment(start_t, 0.0, None, {})
+        self.navigation: Intent | None = None  # the navigation intent last sent
+        self.rejected: Counter[str] = Counter()  # why inputs were refused, by reason
+
+    @property
+    def behaviour(self) -> State:
+        return self.trigger.state
+
+    def handle(self, event: Event, now: float) -> list[Intent]:
+        if isinstance(event, OwnState):
+            if not (plausible(event.position) and plausible(event.velocity) and math.isfinite(event.heading_rad)):
+                self.rejected["own_state_not_finite_or_out_of_range"] += 1
+                return []
+            self.own = event
+            if event.battery_pct is not None:
+                if math.isfinite(event.battery_pct):
+                    self.risk.observe_battery(event.battery_pct)
+                else:
+                    self.rejected["battery_not_finite"] += 1
+            return self._decide(now)
+        if isinstance(event, ThreatPosition):
+            if not plausible(event.position):
+                self.rejected["threat_not_finite_or_out_of_range"] += 1
+                return []
+            self.threats.update(event)
+            return []
+        if isinstance(event, MissionGoal):
+            self.goal = event.position
+            return []
+        if isinstance(event, Refuges):
+            self.refuges = event.positions
+            return []
+        if isinstance(event, Tick):
+            return self._decide(now) if self.own is not None else []
+        raise TypeError(f"not a guardian event: {event!r}")
+
+    def end(self, now: float) -> None:
+        """The encounter is over: the trigger takes no further decisions."""
+        if self.trigger.state is not DONE:
+            self.trigger.send(END, now, self.assessment.total)
+
+    def _decide(self, now: float) -> list[Intent]:
+        if self.trigger.state is DONE or self.own is None:
+            return []
+        self.threats.forget(self.risk.forget_stale(now))
+        own = self.own.position
+        positions = self.threats.positions(now)
+        for threat_id, position in positions.items():
+            self.risk.observe_threat(threat_id, now, _distance(own, position))
+        self.assessment = self.risk.assess(now)
+        behaviour = self.trigger.update(now, self.assessment.total)
+        threat = positions.get(self.assessment.threat_id) if self.assessment.threat_id else None
+        intents = self.planner.plan(
+            behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges
+        )
+        return self._changed(intents)
+
+    def _changed(self, intents: list[Intent]) -> list[Intent]:
+        """Only what differs from what is already in force goes out."""
+        out: list[Intent] = []
+        for intent in intents:
+            if isinstance(intent, ReleaseParcel):
+                out.append(intent)
+            elif intent != self.navigation:
+                self.navigation = intent
+                out.append(intent)
+        return out
+
+
+def _distance(a: Vec3, b: Vec3) -> float:
+    """d(t), the 3D Euclidean rover-threat distance (paper eq. 3)."""
+    return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+
+
+__all__ = ["GuardianCore"]

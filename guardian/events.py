@@ -1,0 +1,116 @@
+"""What goes into the decision core and what comes out of it.
+
+Events carry their own timestamp ``t`` (seconds on the autopilot's clock, or
+simulated time); intents are navigation requests phrased the way an autopilot
+adapter needs them (a target position and a speed, a hold, a gripper release),
+never motor commands. Positions are local NED metres relative to home.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+Vec3 = tuple[float, float, float]
+Vec2 = tuple[float, float]
+
+
+class Behaviour(StrEnum):
+    """The rover's task plus the self-preservation responses of the paper's Table 1."""
+
+    GOAL = "goal"
+    FLEE = "flee"
+    PROTEAN = "protean"
+    REFUGE = "refuge"
+    THANATOSIS = "thanatosis"
+    AUTOTOMY = "autotomy"
+
+
+RESPONSES: tuple[Behaviour, ...] = tuple(b for b in Behaviour if b is not Behaviour.GOAL)
+
+
+# ---------------------------------------------------------------- events in
+
+
+@dataclass(frozen=True, slots=True)
+class OwnState:
+    """The rover's own telemetry. Decisions are taken when one arrives."""
+
+    t: float
+    position: Vec3
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    heading_rad: float = 0.0
+    battery_pct: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ThreatPosition:
+    """A located threat with a known identity (system id, ICAO address, Remote ID)."""
+
+    t: float
+    threat_id: str
+    position: Vec3
+    source: str = "truth"
+
+
+@dataclass(frozen=True, slots=True)
+class MissionGoal:
+    """The delivery goal, from the autopilot's mission or the configuration."""
+
+    t: float
+    position: Vec2
+
+
+@dataclass(frozen=True, slots=True)
+class Refuges:
+    """Hideaway locations (rally points), nearest first is chosen at run time."""
+
+    t: float
+    positions: tuple[Vec2, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Tick:
+    """Time passes with no new telemetry; lets the core age out stale threats."""
+
+    t: float
+
+
+Event = OwnState | ThreatPosition | MissionGoal | Refuges | Tick
+
+
+# --------------------------------------------------------------- intents out
+
+
+@dataclass(frozen=True, slots=True)
+class ResumeTask:
+    """Hand the rover back to its own task (ArduPilot: the mode taken over, e.g. AUTO)."""
+
+    behaviour: Behaviour = Behaviour.GOAL
+
+
+@dataclass(frozen=True, slots=True)
+class GoTo:
+    """Drive to ``target`` (north, east) at ``speed_mps`` (ArduPilot: GUIDED + DO_CHANGE_SPEED)."""
+
+    target: Vec2
+    speed_mps: float
+    behaviour: Behaviour
+
+
+@dataclass(frozen=True, slots=True)
+class Hold:
+    """Stop and stay still (ArduPilot: HOLD)."""
+
+    behaviour: Behaviour = Behaviour.THANATOSIS
+
+
+@dataclass(frozen=True, slots=True)
+class ReleaseParcel:
+    """Drop the payload (ArduPilot: DO_GRIPPER release). Sent at most once."""
+
+    behaviour: Behaviour = Behaviour.AUTOTOMY
+
+
+NavigationIntent = ResumeTask | GoTo | Hold
+Intent = NavigationIntent | ReleaseParcel

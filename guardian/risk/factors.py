@@ -1,0 +1,111 @@
+"""The paper's four risk factors (section 4.1), one small class each.
+
+Each factor is fed timestamped readings through ``observe`` and asked for its
+unweighted score r_i through ``score``. Readings arrive as often as telemetry
+does; a factor keeps a sample only when its own period says one is due.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from guardian.config import ApproachSpeedConfig, BatteryFactorConfig, SlopeFactorConfig
+from guardian.risk.slope import SlopeWindow
+
+#: Readings closer than this are treated as this close, so 100/d stays finite.
+MIN_DISTANCE_M = 0.01
+
+
+def distance_score(distance_m: float) -> float:
+    """s(t) = 100 / d(t), the paper's eq. 4."""
+    return 100.0 / max(distance_m, MIN_DISTANCE_M)
+
+
+def sound_pressure(distance_m: float) -> float:
+    """p(t) = 60 / d(t), the paper's eq. 7 (free-field, no reflections or occlusion)."""
+    return 60.0 / max(distance_m, MIN_DISTANCE_M)
+
+
+class SlopeFactor:
+    """r = beta * max(0, slope of signal(d) over the window): r_d (eq. 5-6) and r_p (eq. 8)."""
+
+    __slots__ = ("name", "weight", "beta", "signal", "window")
+
+    def __init__(self, name: str, config: SlopeFactorConfig, signal: Callable[[float], float]):
+        self.name = name
+        self.weight = config.weight
+        self.beta = config.beta
+        self.signal = signal
+        self.window = SlopeWindow(config)
+
+    def observe(self, t: float, distance_m: float) -> None:
+        if self.window.due(t):
+            self.window.add(t, self.signal(distance_m))
+
+    def score(self) -> float:
+        return self.beta * max(0.0, self.window.slope)
+
+
+class ApproachSpeedFactor:
+    """r_v = beta_v * max(0, slope of v), v(t) = (d(t2) - d(t1)) / period (eq. 9-10).
+
+    With ``startup_jump`` the factor behaves as the authors' code did: the
+    distance read 0 until the first real reading, so the first v sample is the
+    jump d0 / period, preceded in its window by zeros.
+    """
+
+    __slots__ = ("name", "weight", "beta", "window", "period_s", "previous_m", "startup_jump")
+
+    def __init__(self, config: ApproachSpeedConfig):
+        self.name = "approach_speed"
+        self.weight = config.weight
+        self.beta = config.beta
+        self.window = SlopeWindow(config)
+        self.period_s = config.period_s
+        self.previous_m: float | None = None
+        self.startup_jump = config.startup_jump
+
+    def observe(self, t: float, distance_m: float) -> None:
+        if self.previous_m is None and self.startup_jump:
+            self._prefill_zero_readings(before=t)
+        if not self.window.due(t):
+            return
+        if self.previous_m is not None:
+            self.window.add(t, (distance_m - self.previous_m) / self.period_s)
+        else:
+            self.window.next_due = t + self.period_s
+        self.previous_m = distance_m
+
+    def _prefill_zero_readings(self, before: float) -> None:
+        """The window as the authors' code left it: n - 1 zero speeds, the reading still 0.
+
+        The first real reading then lands last in a full window as the jump
+        (d0 - 0) / period, which is what gave their early risk its 0.6 d0 bump
+        (PAPER_MODEL.md, "What the authors' code actually computed").
+        """
+        window = self.window
+        for k in range(window.samples - 1, 0, -1):
+            window.add(before - k * self.period_s, 0.0)
+        window.next_due = before
+        self.previous_m = 0.0
+
+    def score(self) -> float:
+        return self.beta * max(0.0, self.window.slope)
+
+
+class BatteryFactor:
+    """r_b = beta_b * b, b = 100 - remaining % (eq. 11-12: b(t) = 100 - (B_TOTAL - t phi) / 6)."""
+
+    __slots__ = ("name", "weight", "beta", "used_pct")
+
+    def __init__(self, config: BatteryFactorConfig):
+        self.name = "battery"
+        self.weight = config.weight
+        self.beta = config.beta
+        self.used_pct = 0.0
+
+    def observe(self, remaining_pct: float) -> None:
+        self.used_pct = 100.0 - min(100.0, max(0.0, remaining_pct))
+
+    def score(self) -> float:
+        return self.beta * self.used_pct

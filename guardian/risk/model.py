@@ -1,0 +1,86 @@
+"""Total risk r_TOTAL = sum_i w_i r_i (the paper's eq. 1-2), over every threat in view.
+
+Environment factors (distance, sound, approach speed) are kept per threat;
+the internal factor (battery) once for the rover. With several threats the
+most threatening one counts: r_TOTAL = max over threats of its weighted
+environment factors, plus the weighted internal factors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from guardian.config import RiskConfig
+from guardian.risk.factors import ApproachSpeedFactor, BatteryFactor, SlopeFactor, distance_score, sound_pressure
+
+
+@dataclass(frozen=True, slots=True)
+class RiskAssessment:
+    t: float
+    total: float
+    threat_id: str | None  # the threat that dominates, if any
+    contributions: dict[str, float] = field(default_factory=dict)  # w_i * r_i by factor name
+
+
+class ThreatFactors:
+    """The environment factors of one threat."""
+
+    __slots__ = ("factors", "last_seen_t", "distance_m")
+
+    def __init__(self, config: RiskConfig, start_t: float):
+        factors: list[SlopeFactor | ApproachSpeedFactor] = []
+        if config.distance.enabled:
+            factors.append(SlopeFactor("distance", config.distance, distance_score))
+        if config.sound.enabled:
+            factors.append(SlopeFactor("sound", config.sound, sound_pressure))
+        if config.approach_speed.enabled:
+            factors.append(ApproachSpeedFactor(config.approach_speed))
+        self.factors = tuple(factors)
+        self.last_seen_t = start_t
+        self.distance_m = float("inf")
+
+    def observe(self, t: float, distance_m: float) -> None:
+        self.last_seen_t = t
+        self.distance_m = distance_m
+        for factor in self.factors:
+            factor.observe(t, distance_m)
+
+    def weighted(self) -> dict[str, float]:
+        return {factor.name: factor.weight * factor.score() for factor in self.factors}
+
+
+class RiskModel:
+    def __init__(self, config: RiskConfig, start_t: float = 0.0):
+        self.config = config
+        self.start_t = start_t
+        self.threats: dict[str, ThreatFactors] = {}
+        self.battery = BatteryFactor(config.battery) if config.battery.enabled else None
+
+    def observe_threat(self, threat_id: str, t: float, distance_m: float) -> None:
+        threat = self.threats.get(threat_id)
+        if threat is None:
+            threat = self.threats[threat_id] = ThreatFactors(self.config, self.start_t)
+        threat.observe(t, distance_m)
+
+    def observe_battery(self, remaining_pct: float) -> None:
+        if self.battery is not None:
+            self.battery.observe(remaining_pct)
+
+    def forget_stale(self, t: float) -> list[str]:
+        """Drop threats unseen for ``threat_timeout_s``; returns their ids."""
+        stale = [tid for tid, threat in self.threats.items() if t - threat.last_seen_t > self.config.threat_timeout_s]
+        for threat_id in stale:
+            del self.threats[threat_id]
+        return stale
+
+    def assess(self, t: float) -> RiskAssessment:
+        worst_id, worst, worst_parts = None, 0.0, {}
+        for threat_id, threat in self.threats.items():
+            parts = threat.weighted()
+            subtotal = sum(parts.values())
+            if worst_id is None or subtotal > worst:
+                worst_id, worst, worst_parts = threat_id, subtotal, parts
+        contributions = dict(worst_parts)
+        if self.battery is not None:
+            contributions["battery"] = self.battery.weight * self.battery.score()
+        return RiskAssessment(t, worst + contributions.get("battery", 0.0), worst_id, contributions)

@@ -1,0 +1,238 @@
+"""The paper's experiment as a plain loop: seeded world + GuardianCore, in worker processes.
+
+This module and the simulator's MAVLink endpoint are the only places where
+``sim`` and ``guardian`` meet. Results are ordered by (set, mode,
+configuration) whatever the number of workers, and every encounter is a pure
+function of (campaign seed, set index, mode, configuration).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from guardian.config import CONFIGURATIONS, ConfigError, GuardianConfig, deep_merge, read_toml, split_sections, validate
+from guardian.core import GuardianCore
+from guardian.events import GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatPosition
+from sim.config import Frozen, WorldConfig
+from sim.metrics import RESPONSES, EncounterResult, tables
+from sim.scenarios import GUARDIAN_KEY, WORLD_KEY, encounter_seed, generate
+from sim.vehicles import RoverControl
+from sim.world import Observation, World
+
+Mode = Literal["persistent", "cautious"]
+THREAT_ID = "drone"
+
+
+class CampaignSection(Frozen):
+    preset: str | None = None  # a preset file, relative to the campaign file
+    seed: int = Field(2017, ge=0)
+    sets: int = Field(150, ge=1, le=1_000_000)
+    modes: tuple[Mode, ...] = ("persistent", "cautious")
+    configurations: tuple[str, ...] = ("A", "B", "C")
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """Everything an encounter needs; picklable, so workers receive it once."""
+
+    seed: int
+    sets: int
+    modes: tuple[str, ...]
+    configurations: tuple[str, ...]
+    guardian: GuardianConfig
+    world: WorldConfig
+    source: str = "<inline>"
+
+    def guardian_for(self, configuration: str) -> GuardianConfig:
+        return self.guardian.with_configuration(configuration)
+
+    def world_for(self, mode: str) -> WorldConfig:
+        return self.world.model_copy(update={"mode": mode})
+
+
+def load_campaign(path: str | Path, sets: int | None = None) -> Campaign:
+    """A campaign file: a ``[campaign]`` table, a preset it names, and overrides of either's sections."""
+    source = str(path)
+    data = read_toml(path)
+    campaign = validate(CampaignSection, data.pop("campaign", {}), source, "campaign")
+    if campaign.preset is not None:
+        preset_path = Path(path).parent / campaign.preset
+        data = deep_merge(read_toml(preset_path), data)
+        source = f"{source} (preset {preset_path})"
+    for name in campaign.configurations:
+        if name not in CONFIGURATIONS:
+            raise ConfigError(source, "campaign.configurations", f"unknown configuration '{name}', expected A, B or C")
+    ours, extra = split_sections(data, source, frozenset({"world"}))
+    guardian = validate(GuardianConfig, ours, source)
+    world = validate(WorldConfig, extra.get("world", {}), source, "world")
+    return Campaign(
+        seed=campaign.seed,
+        sets=campaign.sets if sets is None else sets,
+        modes=campaign.modes,
+        configurations=campaign.configurations,
+        guardian=guardian,
+        world=world,
+        source=source,
+    )
+
+
+# ---------------------------------------------------------------- encounter
+
+
+def control_after(control: RoverControl, intents: list[Intent]) -> RoverControl:
+    """The autopilot command the core's intents amount to (what a MAVLink adapter would send)."""
+    for intent in intents:
+        if isinstance(intent, ResumeTask):
+            control = RoverControl("auto")
+        elif isinstance(intent, GoTo):
+            control = RoverControl("guided", intent.target, intent.speed_mps)
+        elif isinstance(intent, Hold):
+            control = RoverControl("hold")
+        elif isinstance(intent, ReleaseParcel):
+            control = RoverControl(control.mode, control.target, control.speed_mps, release_parcel=True)
+    return control
+
+
+def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
+    """One telemetry cycle: the threat reading (if any), then own state, which triggers the decision."""
+    t = observation.t
+    if observation.threat_position is not None:
+        core.handle(ThreatPosition(t, THREAT_ID, observation.threat_position, "sim"), t)
+    own = OwnState(
+        t, observation.rover_position, observation.rover_velocity, observation.rover_heading_rad, observation.battery_pct
+    )
+    return core.handle(own, t)
+
+
+def run_encounter(campaign: Campaign, set_index: int, mode: str, configuration: str) -> EncounterResult:
+    world_config = campaign.world_for(mode)
+    world = World(world_config)
+    scenario = generate(campaign.seed, set_index, world_config)
+    world_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, WORLD_KEY))
+    core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
+    core = GuardianCore(campaign.guardian_for(configuration), core_rng, start_t=0.0)
+    core.handle(MissionGoal(0.0, scenario.goal), 0.0)
+    core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
+    state, observation = world.initial(scenario, world_rng)
+    control = RoverControl()
+    while True:
+        control = control_after(control, feed(core, observation))
+        step = world.step(state, control, world_rng)
+        if control.release_parcel:
+            control = RoverControl(control.mode, control.target, control.speed_mps)
+        state, observation = step.state, step.observation
+        if step.terminated or step.truncated:
+            break
+    core.end(state.t)
+    rover, drone = state.rover, state.drone
+    final = math.sqrt((rover.n - drone.n) ** 2 + (rover.e - drone.e) ** 2 + drone.altitude**2)
+    return EncounterResult(
+        set_index=set_index,
+        mode=mode,
+        configuration=configuration,
+        outcome=state.outcome or "timeout",
+        end_time_s=round(state.t, 6),
+        final_distance_m=final,
+        min_distance_m=state.min_distance_m,
+        triggered={str(b): t for b, t in core.trigger.triggered().items()},
+        parcel_released=not rover.has_parcel,
+        parcel_taken=state.parcel_taken,
+    )
+
+
+# ------------------------------------------------------------------ running
+
+_WORKER_CAMPAIGN: Campaign | None = None
+
+
+def _init_worker(campaign: Campaign) -> None:
+    global _WORKER_CAMPAIGN
+    _WORKER_CAMPAIGN = campaign
+
+
+def _run_spec(spec: tuple[int, str, str]) -> EncounterResult:
+    assert _WORKER_CAMPAIGN is not None
+    return run_encounter(_WORKER_CAMPAIGN, *spec)
+
+
+def specs(campaign: Campaign) -> list[tuple[int, str, str]]:
+    return [(k, mode, config) for k in range(campaign.sets) for mode in campaign.modes for config in campaign.configurations]
+
+
+def run_campaign(campaign: Campaign, workers: int = 1, progress=None) -> tuple[list[EncounterResult], float]:
+    """All encounters, in spec order, and the wall time they took. ``progress`` is called once per encounter."""
+    todo = specs(campaign)
+    started = time.perf_counter()
+    results: list[EncounterResult] = []
+    if workers <= 1:
+        for spec in todo:
+            results.append(run_encounter(campaign, *spec))
+            if progress:
+                progress()
+    else:
+        chunk = max(1, len(todo) // (workers * 8))
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign,)) as pool:
+            for result in pool.map(_run_spec, todo, chunksize=chunk):
+                results.append(result)
+                if progress:
+                    progress()
+    return results, time.perf_counter() - started
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)))
+
+
+# ------------------------------------------------------------------ writing
+
+CSV_FIELDS = (
+    "set", "mode", "config", "outcome", "end_time_s", "final_distance_m", "min_distance_m", "behaviours",
+    *(f"{name}_first_s" for name in RESPONSES), "parcel_released", "parcel_taken",
+)
+
+
+def write_csv(results: list[EncounterResult], path: Path) -> None:
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CSV_FIELDS)
+        for r in results:
+            firsts = [("" if name not in r.triggered else f"{r.triggered[name]:.1f}") for name in RESPONSES]
+            writer.writerow([
+                r.set_index, r.mode, r.configuration, r.outcome, f"{r.end_time_s:.1f}",
+                f"{r.final_distance_m:.3f}", f"{r.min_distance_m:.3f}",
+                ";".join(name for name in RESPONSES if name in r.triggered),
+                *firsts, int(r.parcel_released), int(r.parcel_taken),
+            ])
+
+
+def summary(campaign: Campaign, results: list[EncounterResult], wall_s: float, workers: int) -> dict:
+    sim_s = sum(r.end_time_s for r in results)
+    return {
+        "encounters": len(results),
+        "wall_s": round(wall_s, 3),
+        "sim_s": round(sim_s, 1),
+        "workers": workers,
+        "seed": campaign.seed,
+        "sets": campaign.sets,
+        "source": campaign.source,
+        "tables": tables(results),
+    }
+
+
+def write_outputs(campaign: Campaign, results: list[EncounterResult], wall_s: float, workers: int, out: Path) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(results, out / "encounters.csv")
+    data = summary(campaign, results, wall_s, workers)
+    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+    return data

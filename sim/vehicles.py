@@ -1,0 +1,109 @@
+"""Rover and drone kinematics, pure functions of (state, command, dt).
+
+Rover (Clearpath Jackal-like): turns in place at omega until it faces its
+target, then drives straight at its speed (paper section 4.2). Drone (Hector
+quadrotor-like): yaws towards its target at omega_d while flying forward at
+v_d scaled by the cosine of its heading error, so it slows to turn instead of
+orbiting a target inside its turning circle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from sim.config import DroneConfig, RoverConfig
+
+Point = tuple[float, float]
+RoverMode = Literal["auto", "guided", "hold"]
+
+
+def wrap(angle: float) -> float:
+    """An angle in [-pi, pi)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class RoverControl:
+    """What the rover's autopilot is asked to do.
+
+    ``auto``: drive the mission to the delivery goal at cruise speed.
+    ``guided``: drive to ``target`` at ``speed_mps``. ``hold``: stop.
+    """
+
+    mode: RoverMode = "auto"
+    target: Point | None = None
+    speed_mps: float | None = None
+    release_parcel: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class RoverState:
+    n: float
+    e: float
+    heading: float
+    speed: float = 0.0  # ground speed over the last step
+    has_parcel: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class DroneState:
+    n: float
+    e: float
+    altitude: float
+    heading: float
+    phase: Literal["hover", "pursue", "parcel", "home", "landed"] = "hover"
+    speed: float = 0.0
+
+
+def step_rover(rover: RoverState, target: Point | None, speed: float, config: RoverConfig, dt: float) -> RoverState:
+    if target is None or speed <= 0.0:
+        return RoverState(rover.n, rover.e, rover.heading, 0.0, rover.has_parcel)
+    dn, de = target[0] - rover.n, target[1] - rover.e
+    distance = math.hypot(dn, de)
+    if distance <= config.arrive_radius_m:
+        return RoverState(rover.n, rover.e, rover.heading, 0.0, rover.has_parcel)
+    error = wrap(math.atan2(de, dn) - rover.heading)
+    if abs(error) > config.heading_tolerance_rad:
+        turn = max(-config.turn_rate_radps * dt, min(config.turn_rate_radps * dt, error))
+        return RoverState(rover.n, rover.e, wrap(rover.heading + turn), 0.0, rover.has_parcel)
+    heading = rover.heading + error  # the last small correction happens while driving
+    travel = min(speed * dt, distance)
+    return RoverState(
+        rover.n + travel * math.cos(heading), rover.e + travel * math.sin(heading), heading, travel / dt, rover.has_parcel
+    )
+
+
+def step_drone(drone: DroneState, target: Point, config: DroneConfig, dt: float) -> DroneState:
+    """Yaw towards ``target`` and fly on; stays put in the hover and landed phases."""
+    if drone.phase in ("hover", "landed"):
+        return DroneState(drone.n, drone.e, drone.altitude, drone.heading, drone.phase, 0.0)
+    dn, de = target[0] - drone.n, target[1] - drone.e
+    distance = math.hypot(dn, de)
+    error = wrap(math.atan2(de, dn) - drone.heading)
+    turn = max(-config.turn_rate_radps * dt, min(config.turn_rate_radps * dt, error))
+    heading = wrap(drone.heading + turn)
+    speed = config.speed_mps * max(0.0, math.cos(error - turn))
+    travel = min(speed * dt, distance)
+    return DroneState(
+        drone.n + travel * math.cos(heading),
+        drone.e + travel * math.sin(heading),
+        drone.altitude,
+        heading,
+        drone.phase,
+        travel / dt,
+    )
+
+
+def closest_approach(a0: Point, a1: Point, b0: Point, b1: Point) -> float:
+    """Smallest distance between two points moving linearly from (a0, b0) to (a1, b1) in one step.
+
+    Catches a capture that would tunnel between two samples when both move fast.
+    """
+    rn0, re0 = a0[0] - b0[0], a0[1] - b0[1]
+    dn = (a1[0] - b1[0]) - rn0
+    de = (a1[1] - b1[1]) - re0
+    span = dn * dn + de * de
+    s = 0.0 if span == 0.0 else max(0.0, min(1.0, -(rn0 * dn + re0 * de) / span))
+    return math.hypot(rn0 + s * dn, re0 + s * de)

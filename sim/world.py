@@ -1,0 +1,170 @@
+"""The encounter world, Gymnasium-functional: explicit state, seeded rng, terminated vs truncated.
+
+``World(config).initial(scenario, rng)`` gives the first state and observation;
+``World.step(state, control, rng, dt)`` advances by dt and tells whether the
+encounter ended (goal reached or rover captured: terminated) or ran out of
+time (truncated). Frames are local NED metres with home at the origin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from sim.config import WorldConfig
+from sim.scenarios import Scenario
+from sim.sensors import threat_reading
+from sim.vehicles import DroneState, RoverControl, RoverState, closest_approach, step_drone, step_rover
+
+Outcome = Literal["goal", "captured", "timeout"]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What the rover knows at ``t``: its own state, its battery, the drone if sensed."""
+
+    t: float
+    rover_position: Vec3
+    rover_velocity: Vec3
+    rover_heading_rad: float
+    battery_pct: float
+    threat_position: Vec3 | None
+    parcel_released: bool
+
+
+@dataclass(frozen=True, slots=True)
+class WorldState:
+    t: float
+    scenario: Scenario
+    rover: RoverState
+    drone: DroneState
+    control: RoverControl
+    parcel: tuple[float, float] | None = None  # where a released parcel lies
+    drone_wants_parcel: bool = False
+    parcel_taken: bool = False
+    min_distance_m: float = math.inf  # smallest horizontal rover-drone distance so far
+    outcome: Outcome | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    state: WorldState
+    observation: Observation
+    terminated: bool  # goal reached or captured
+    truncated: bool  # time limit
+
+
+class World:
+    def __init__(self, config: WorldConfig):
+        self.config = config
+
+    def initial(self, scenario: Scenario, rng: np.random.Generator) -> tuple[WorldState, Observation]:
+        drone = self.config.drone
+        state = WorldState(
+            t=0.0,
+            scenario=scenario,
+            rover=RoverState(scenario.rover[0], scenario.rover[1], scenario.rover_heading_rad),
+            drone=DroneState(scenario.drone[0], scenario.drone[1], drone.altitude_m, scenario.drone_heading_rad),
+            control=RoverControl(),
+            min_distance_m=math.dist(scenario.rover, scenario.drone),
+        )
+        return state, self.observe(state, rng)
+
+    def battery_pct(self, t: float) -> float:
+        """Remaining charge: 100 (B_TOTAL - t phi) / B_TOTAL, i.e. (B_TOTAL - t phi) / 6 for B_TOTAL = 600 (eq. 11)."""
+        battery = self.config.battery
+        return max(0.0, min(100.0, 100.0 * (battery.capacity - t * battery.discharge_per_s) / battery.capacity))
+
+    def observe(self, state: WorldState, rng: np.random.Generator) -> Observation:
+        rover, drone = state.rover, state.drone
+        truth = (drone.n, drone.e, -drone.altitude)
+        return Observation(
+            t=state.t,
+            rover_position=(rover.n, rover.e, 0.0),
+            rover_velocity=(rover.speed * math.cos(rover.heading), rover.speed * math.sin(rover.heading), 0.0),
+            rover_heading_rad=rover.heading,
+            battery_pct=self.battery_pct(state.t),
+            threat_position=threat_reading(truth, state.t, state.scenario.first_reading_s, self.config.sensing, rng),
+            parcel_released=not rover.has_parcel,
+        )
+
+    def step(self, state: WorldState, control: RoverControl, rng: np.random.Generator, dt: float | None = None) -> Step:
+        if state.outcome is not None:
+            raise ValueError(f"the encounter is over ({state.outcome}); start a new one with initial()")
+        dt = self.config.dt_s if dt is None else dt
+        config = self.config
+        t = state.t + dt
+        rover = state.rover
+        parcel, wants_parcel, parcel_taken = state.parcel, state.drone_wants_parcel, state.parcel_taken
+        if control.release_parcel and rover.has_parcel:
+            rover = RoverState(rover.n, rover.e, rover.heading, rover.speed, has_parcel=False)
+            parcel = (rover.n, rover.e)
+            wants_parcel = bool(rng.random() < config.drone.parcel_preference)
+            control = RoverControl(control.mode, control.target, control.speed_mps)
+
+        target, speed = self._rover_goal(state, control)
+        new_rover = step_rover(rover, target, speed, config.rover, dt)
+
+        drone = self._drone_phase(state.drone, t, state.scenario.drone_hover_s, parcel if wants_parcel else None)
+        chase = parcel if (drone.phase == "parcel" and parcel is not None) else (new_rover.n, new_rover.e)
+        drone_target = state.scenario.drone if drone.phase == "home" else chase
+        new_drone = step_drone(drone, drone_target, config.drone, dt)
+        if new_drone.phase == "home" and math.dist((new_drone.n, new_drone.e), state.scenario.drone) < 0.2:
+            new_drone = DroneState(new_drone.n, new_drone.e, 0.0, new_drone.heading, "landed")
+
+        capture = config.drone.capture_radius_m
+        approach = closest_approach(
+            (rover.n, rover.e), (new_rover.n, new_rover.e), (state.drone.n, state.drone.e), (new_drone.n, new_drone.e)
+        )
+        if new_drone.phase == "parcel" and parcel is not None and math.dist((new_drone.n, new_drone.e), parcel) < capture:
+            parcel, parcel_taken = None, True
+            new_drone = DroneState(new_drone.n, new_drone.e, new_drone.altitude, new_drone.heading, "home")
+
+        outcome: Outcome | None = None
+        if new_drone.phase == "pursue" and approach < capture:
+            outcome = "captured"
+        elif math.dist((new_rover.n, new_rover.e), state.scenario.goal) <= config.rover.goal_radius_m:
+            outcome = "goal"
+        elif t >= config.time_limit_s - 1e-9:
+            outcome = "timeout"
+        new_state = WorldState(
+            t=t,
+            scenario=state.scenario,
+            rover=new_rover,
+            drone=new_drone,
+            control=control,
+            parcel=parcel,
+            drone_wants_parcel=wants_parcel,
+            parcel_taken=parcel_taken,
+            min_distance_m=min(state.min_distance_m, approach),
+            outcome=outcome,
+        )
+        return Step(new_state, self.observe(new_state, rng), outcome in ("goal", "captured"), outcome == "timeout")
+
+    def _rover_goal(self, state: WorldState, control: RoverControl) -> tuple[tuple[float, float] | None, float]:
+        rover = self.config.rover
+        if state.t < rover.start_delay_s or control.mode == "hold":
+            return None, 0.0
+        if control.mode == "auto":
+            return state.scenario.goal, rover.cruise_speed_mps
+        speed = rover.cruise_speed_mps if control.speed_mps is None else control.speed_mps
+        return control.target, min(speed, rover.max_speed_mps)
+
+    def _drone_phase(
+        self, drone: DroneState, t: float, hover_s: float, parcel: tuple[float, float] | None
+    ) -> DroneState:
+        config = self.config
+        phase = drone.phase
+        if phase == "hover" and t >= hover_s:
+            phase = "pursue"
+        if phase in ("pursue", "parcel") and config.mode == "cautious" and t >= config.drone.give_up_s:
+            phase = "home"
+        if phase == "pursue" and parcel is not None:
+            phase = "parcel"
+        if phase == drone.phase:
+            return drone
+        return DroneState(drone.n, drone.e, drone.altitude, drone.heading, phase, drone.speed)
