@@ -45,14 +45,22 @@ class WindowConfig(Frozen):
 class SlopeFactorConfig(WindowConfig):
     enabled: bool = True
     weight: float = Field(25.0, ge=0)  # w_i in eq. 1 (0.25 printed; 25 in the authors' code)
-    beta: float = Field(ge=0)  # beta_d, beta_p or beta_v
+    beta: float = Field(1.0, ge=0)  # normalising coefficient
+    # The authors' windows saw the reading jump from 0 (no reading yet) to its first value.
+    startup_jump: bool = False
+
+
+class DistanceFactorConfig(SlopeFactorConfig):
+    beta: float = Field(1 / 14, ge=0)  # beta_d = 1/14, on s(t) = 100 / d(t)
+
+
+class SoundFactorConfig(SlopeFactorConfig):
+    beta: float = Field(1 / 8, ge=0)  # beta_p = 1/8, on p(t) = 60 / d(t)
 
 
 class ApproachSpeedConfig(SlopeFactorConfig):
     beta: float = Field(0.25, ge=0)  # beta_v = 1/4
     period_s: float = Field(2.0, gt=0)  # v(t) from distance samples 2 s apart
-    # The authors' first window saw the distance jump from 0 (no reading yet) to d0.
-    startup_jump: bool = False
 
 
 class BatteryFactorConfig(Frozen):
@@ -62,11 +70,14 @@ class BatteryFactorConfig(Frozen):
 
 
 class RiskConfig(Frozen):
-    distance: SlopeFactorConfig = SlopeFactorConfig(beta=1 / 14)  # r_d, beta_d = 1/14, s = 100/d
-    sound: SlopeFactorConfig = SlopeFactorConfig(beta=1 / 8)  # r_p, beta_p = 1/8, p = 60/d
+    distance: DistanceFactorConfig = DistanceFactorConfig()  # r_d
+    sound: SoundFactorConfig = SoundFactorConfig()  # r_p
     approach_speed: ApproachSpeedConfig = ApproachSpeedConfig()  # r_v
     battery: BatteryFactorConfig = BatteryFactorConfig()  # r_b
     threat_timeout_s: float = Field(5.0, gt=0)  # a threat unseen this long stops counting
+
+
+PAPER_THRESHOLD_NAMES = {"flee": "gamma_flee", "protean": "gamma_prot", "refuge": "gamma_ref"}
 
 
 class Thresholds(Frozen):
@@ -82,11 +93,11 @@ class Thresholds(Frozen):
     @model_validator(mode="after")
     def _paper_order(self) -> Thresholds:
         # The paper requires gamma_flee <= gamma_prot <= gamma_ref.
-        chain = [(name, getattr(self, name)) for name in ("flee", "protean", "refuge")]
+        chain = [(paper_name, getattr(self, name)) for name, paper_name in PAPER_THRESHOLD_NAMES.items()]
         present = [(n, v) for n, v in chain if v is not None]
         for (lo_name, lo), (hi_name, hi) in zip(present, present[1:]):
             if lo > hi:
-                raise ValueError(f"gamma_{lo_name} ({lo}) must not exceed gamma_{hi_name} ({hi})")
+                raise ValueError(f"{lo_name} ({lo}) must not exceed {hi_name} ({hi})")
         return self
 
 

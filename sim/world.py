@@ -97,7 +97,7 @@ class World:
             raise ValueError(f"the encounter is over ({state.outcome}); start a new one with initial()")
         dt = self.config.dt_s if dt is None else dt
         config = self.config
-        t = state.t + dt
+        t = round(state.t + dt, 9)  # keeps 0.1 s steps landing on the decimal grid
         rover = state.rover
         parcel, wants_parcel, parcel_taken = state.parcel, state.drone_wants_parcel, state.parcel_taken
         if control.release_parcel and rover.has_parcel:

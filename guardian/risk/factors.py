@@ -27,9 +27,13 @@ def sound_pressure(distance_m: float) -> float:
 
 
 class SlopeFactor:
-    """r = beta * max(0, slope of signal(d) over the window): r_d (eq. 5-6) and r_p (eq. 8)."""
+    """r = beta * max(0, slope of signal(d) over the window): r_d (eq. 5-6) and r_p (eq. 8).
 
-    __slots__ = ("name", "weight", "beta", "signal", "window")
+    With ``startup_jump`` the window starts as the authors' code would have had
+    it if the signal read 0 until the first reading (see SlopeWindow.prefill_zeros).
+    """
+
+    __slots__ = ("name", "weight", "beta", "signal", "window", "awaiting_first")
 
     def __init__(self, name: str, config: SlopeFactorConfig, signal: Callable[[float], float]):
         self.name = name
@@ -37,8 +41,12 @@ class SlopeFactor:
         self.beta = config.beta
         self.signal = signal
         self.window = SlopeWindow(config)
+        self.awaiting_first = config.startup_jump
 
     def observe(self, t: float, distance_m: float) -> None:
+        if self.awaiting_first:
+            self.awaiting_first = False
+            self.window.prefill_zeros(before=t)
         if self.window.due(t):
             self.window.add(t, self.signal(distance_m))
 
@@ -77,16 +85,9 @@ class ApproachSpeedFactor:
         self.previous_m = distance_m
 
     def _prefill_zero_readings(self, before: float) -> None:
-        """The window as the authors' code left it: n - 1 zero speeds, the reading still 0.
-
-        The first real reading then lands last in a full window as the jump
-        (d0 - 0) / period, which is what gave their early risk its 0.6 d0 bump
-        (PAPER_MODEL.md, "What the authors' code actually computed").
-        """
-        window = self.window
-        for k in range(window.samples - 1, 0, -1):
-            window.add(before - k * self.period_s, 0.0)
-        window.next_due = before
+        # n - 1 zero speeds, and the distance still reading 0: the first real
+        # reading then becomes the jump (d0 - 0) / period, last in a full window.
+        self.window.prefill_zeros(before)
         self.previous_m = 0.0
 
     def score(self) -> float:

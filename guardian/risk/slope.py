@@ -59,6 +59,17 @@ class SlopeWindow:
     def due(self, t: float) -> bool:
         return self.next_due is None or t >= self.next_due - 1e-9
 
+    def prefill_zeros(self, before: float) -> None:
+        """Fill all but the last slot with zero samples ending a period before ``before``.
+
+        This is the window the authors' code had when the first real reading
+        arrived: the reading was 0 until then, so the first real sample lands
+        last in a full window (PAPER_MODEL.md, "What the authors' code actually computed").
+        """
+        for k in range(self.samples - 1, 0, -1):
+            self.add(before - k * self.period_s, 0.0)
+        self.next_due = before
+
     def add(self, t: float, value: float) -> None:
         """Record a sample taken at ``t`` and schedule the next one a period later."""
         self.times.append(t)

@@ -1,0 +1,65 @@
+"""The campaign: deterministic whatever the worker count, and the CLI writes what the issue asks."""
+
+import csv
+import json
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from guardian.cli import main
+from sim.campaign import load_campaign, run_campaign, run_encounter, summary, write_outputs
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "config/campaigns/paper.toml"
+
+
+def test_same_seed_same_results_with_one_or_two_workers(tmp_path):
+    campaign = load_campaign(PAPER, sets=12)
+    one, wall_one = run_campaign(campaign, workers=1)
+    two, wall_two = run_campaign(campaign, workers=2)
+    assert one == two
+    write_outputs(campaign, one, wall_one, 1, tmp_path / "one")
+    write_outputs(campaign, two, wall_two, 2, tmp_path / "two")
+    assert (tmp_path / "one/encounters.csv").read_text() == (tmp_path / "two/encounters.csv").read_text()
+    tables = [json.loads((tmp_path / d / "summary.json").read_text())["tables"] for d in ("one", "two")]
+    assert tables[0] == tables[1]
+
+
+def test_an_encounter_can_be_rerun_alone():
+    campaign = load_campaign(PAPER, sets=6)
+    results, _ = run_campaign(campaign, workers=1)
+    alone = run_encounter(campaign, 5, "cautious", "A")
+    assert alone in results
+
+
+def test_cli_campaign_writes_csv_and_summary(tmp_path):
+    out = tmp_path / "run"
+    result = CliRunner().invoke(main, ["campaign", "--config", str(PAPER), "--sets", "5", "--workers", "1", "--out", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert "Table 2" in result.output and "Table 3" in result.output
+    data = json.loads((out / "summary.json").read_text())
+    assert data["encounters"] == 30 and data["sim_s"] > 0 and data["wall_s"] > 0
+    for mode in ("persistent", "cautious"):
+        for config in ("A", "B", "C"):
+            cell = data["tables"][mode][config]
+            assert cell["goal_reached"] + cell["captured"] + cell["inconclusive"] == 5
+            assert set(cell["triggered"]) >= {"flee", "protean", "refuge", "none"}
+    assert data["tables"]["persistent"]["A"]["distance_increased"][1] <= 5
+    rows = list(csv.DictReader((out / "encounters.csv").open()))
+    assert len(rows) == 30 and {"set", "mode", "config", "outcome", "end_time_s", "final_distance_m",
+                                "min_distance_m", "behaviours", "flee_first_s"} <= set(rows[0])
+
+
+def test_cli_reports_a_bad_config_without_a_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[campaign]\nsets = -3\n")
+    result = CliRunner().invoke(main, ["campaign", "--config", str(bad), "--out", str(tmp_path / "o")])
+    assert result.exit_code != 0
+    assert f"{bad}: campaign.sets:" in result.output and "Traceback" not in result.output
+
+
+def test_summary_counts_simulated_time():
+    campaign = load_campaign(PAPER, sets=2)
+    results, wall = run_campaign(campaign, workers=1)
+    data = summary(campaign, results, wall, 1)
+    assert data["sim_s"] == round(sum(r.end_time_s for r in results), 1)

@@ -1,0 +1,93 @@
+"""Bad configuration is refused at load with the file, the key and the reason."""
+
+from pathlib import Path
+
+import pytest
+
+from guardian.config import ConfigError, GuardianConfig, load_config
+from sim.campaign import load_campaign
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write(tmp_path, text, name="bad.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "text, key, reason",
+    [
+        ("[risk.distance]\nbta = 0.1\n", "risk.distance.bta", "unknown key"),
+        ("[trigger.thresholds]\nflee = 35\nprotean = 30\n", "trigger.thresholds", "gamma_flee (35.0) must not exceed gamma_prot (30.0)"),
+        ("[risk.sound]\nweight = 'heavy'\n", "risk.sound.weight", "valid number"),
+        ("[behaviours]\ncruise_speed_mps = -0.5\n", "behaviours.cruise_speed_mps", "greater than 0"),
+        ("[trigger]\nenabled = ['flee', 'dance']\n", "trigger.enabled.1", "'dance'"),
+        ("[trigger]\nenabled = ['thanatosis']\n", "trigger", "thresholds.thanatosis is not set"),
+        ("[risk.battery]\nweight = nan\n", "risk.battery.weight", "finite number"),
+        ("[radar]\nrange = 3\n", "radar", "unknown key"),
+    ],
+)
+def test_guardian_config_errors_name_file_key_and_reason(tmp_path, text, key, reason):
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as caught:
+        load_config(path)
+    error = caught.value
+    assert error.source == str(path) and error.key == key and reason in error.reason
+    assert str(path) in str(error) and key in str(error)
+
+
+@pytest.mark.parametrize(
+    "text, key, reason",
+    [
+        ("[world.rover]\ncruise_speed_mps = -1\n", "world.rover.cruise_speed_mps", "greater than 0"),
+        ("[world.drone]\nlaunch_hover_s = { min = 5, max = 2 }\n", "world.drone.launch_hover_s", "exceeds max"),
+        ("[campaign]\nsets = 0\n", "campaign.sets", "greater than or equal to 1"),
+        ("[campaign]\nconfigurations = ['A', 'Z']\n", "campaign.configurations", "unknown configuration 'Z'"),
+        ("[campaign]\nmodes = ['lazy']\n", "campaign.modes.0", "persistent"),
+        ("[campaign]\npreset = 'missing.toml'\n", "<file>", "no such file"),
+    ],
+)
+def test_campaign_and_world_errors(tmp_path, text, key, reason):
+    with pytest.raises(ConfigError) as caught:
+        load_campaign(write(tmp_path, text))
+    assert caught.value.key == key and reason in caught.value.reason
+
+
+def test_broken_toml_is_reported_not_raised_raw(tmp_path):
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(write(tmp_path, "[risk\n"))
+
+
+def test_extends_merges_and_the_child_wins(tmp_path):
+    write(tmp_path, "[trigger.thresholds]\nflee = 10\nprotean = 30\n", "base.toml")
+    child = write(tmp_path, 'extends = "base.toml"\n[trigger.thresholds]\nprotean = 15\n', "child.toml")
+    config, _ = load_config(child)
+    assert (config.trigger.thresholds.flee, config.trigger.thresholds.protean) == (10, 15)
+
+
+def test_extends_loop_is_refused(tmp_path):
+    write(tmp_path, 'extends = "b.toml"\n', "a.toml")
+    write(tmp_path, 'extends = "a.toml"\n', "b.toml")
+    with pytest.raises(ConfigError, match="loop"):
+        load_config(tmp_path / "a.toml")
+
+
+def test_shipped_presets_load_with_the_papers_numbers():
+    code, _ = load_config(ROOT / "config/paper-2017.toml")
+    printed, _ = load_config(ROOT / "config/paper-as-printed.toml")
+    assert code.risk.distance.weight == 25 and code.trigger.thresholds.flee == 20
+    assert code.risk.distance.window == "block" and code.risk.approach_speed.startup_jump
+    assert printed.risk.distance.weight == 0.25 and printed.trigger.thresholds.flee == 0.2
+    assert printed.risk.distance.slope == "as-printed"
+    campaign = load_campaign(ROOT / "config/campaigns/paper.toml")
+    assert campaign.world.battery.discharge_per_s == 10 and campaign.world.rover.start_delay_s > 0
+    assert (campaign.sets, campaign.modes, campaign.configurations) == (150, ("persistent", "cautious"), ("A", "B", "C"))
+
+
+def test_configurations_restrict_the_trigger():
+    assert GuardianConfig().with_configuration("B").trigger.enabled == ("flee",)
+    assert GuardianConfig().with_configuration("C").trigger.enabled == ()
+    with pytest.raises(ConfigError, match="unknown 'D'"):
+        GuardianConfig().with_configuration("D")
