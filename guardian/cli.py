@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -23,13 +24,17 @@ def main() -> None:
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/campaign"),
               show_default=True, help="Where encounters.csv and summary.json go.")
 @click.option("--sets", type=click.IntRange(min=1), default=None, help="Run only the first K initial sets.")
+@click.option("--trace", "traces", type=click.IntRange(min=0), multiple=True,
+              help="Also write the decision log of initial set K, every mode and configuration (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, quiet: bool) -> None:
+def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, traces: tuple[int, ...],
+             quiet: bool) -> None:
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
-    from sim.campaign import default_workers, load_campaign, run_campaign, specs, write_outputs
-    from sim.metrics import format_tables
+    from guardian.plots import plot_campaign, plot_encounter
+    from sim.campaign import default_workers, load_campaign, run_campaign, run_encounter, specs, write_outputs, write_trace
+    from sim.metrics import PAPER_TABLES, format_tables
 
     try:
         plan = load_campaign(config_path, sets=sets)
@@ -44,6 +49,65 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
                f"with {workers} worker(s); paper numbers are out of 150 sets.")
     click.echo(f"wrote {out / 'encounters.csv'} and {out / 'summary.json'}")
+    click.echo(f"plot: {plot_campaign(data, out / 'campaign.png', PAPER_TABLES)}")
+    for set_index in traces:
+        for mode in plan.modes:
+            for configuration in plan.configurations:
+                records: list[dict] = []
+                run_encounter(plan, set_index, mode, configuration, records)
+                log = out / "traces" / f"set{set_index:03d}-{mode}-{configuration}.jsonl"
+                write_trace(records, log)
+                click.echo(f"trace: {log}  plot: {plot_encounter(records, log.with_suffix('.png'))}")
+
+
+@main.group()
+def plot() -> None:
+    """Draw encounters and campaigns as PNG pictures."""
+
+
+@plot.command("encounter")
+@click.argument("source", type=click.Path(exists=True, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG to write [default: beside the log, .png].")
+def plot_encounter_command(source: Path, out: Path | None) -> None:
+    """Paths and risk timeline of one encounter, from a decision log (.jsonl) or a directory holding one."""
+    from guardian.logs.decisions import read_decisions
+    from guardian.plots import plot_encounter
+
+    logs = sorted(source.glob("*.jsonl")) if source.is_dir() else [source]
+    if not logs:
+        raise click.ClickException(f"{source}: no decision log (*.jsonl) in this directory")
+    if out is not None and len(logs) > 1:
+        raise click.ClickException(f"{source}: holds {len(logs)} logs; name one, or drop --out")
+    for log in logs:
+        records, bad = read_decisions(log)
+        for line in bad:
+            click.echo(f"{log}:{line.line}: skipped: {line.reason}", err=True)
+        try:
+            written = plot_encounter(records, out or log.with_suffix(".png"))
+        except ValueError as error:
+            raise click.ClickException(f"{log}: {error}") from None
+        click.echo(f"plot: {written}")
+
+
+@plot.command("campaign")
+@click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG to write [default: DIRECTORY/campaign.png].")
+def plot_campaign_command(directory: Path, out: Path | None) -> None:
+    """Table 2 and Table 3 of a campaign's summary.json as bar charts beside the paper's numbers."""
+    from guardian.plots import plot_campaign
+    from sim.metrics import PAPER_TABLES
+
+    summary_path = directory / "summary.json"
+    try:
+        data = json.loads(summary_path.read_text())
+        data["tables"]
+    except FileNotFoundError:
+        raise click.ClickException(f"{summary_path}: no such file (run 'guardian campaign --out {directory}')") from None
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise click.ClickException(f"{summary_path}: not a campaign summary ({error})") from None
+    click.echo(f"plot: {plot_campaign(data, out or directory / 'campaign.png', PAPER_TABLES)}")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ from guardian.config import GuardianConfig
 from guardian.events import (
     Behaviour,
     Event,
+    GoTo,
     Intent,
     MissionGoal,
     OwnState,
@@ -51,6 +52,7 @@ class GuardianCore:
         self.refuges: tuple[Vec2, ...] = ()
         self.assessment = RiskAssessment(start_t, 0.0, None, {})
         self.navigation: Intent | None = None  # the navigation intent last sent
+        self.threat_positions: dict[str, Vec3] = {}  # as the last decision saw them
         self.rejected: Counter[str] = Counter()  # why inputs were refused, by reason
 
     @property
@@ -95,7 +97,7 @@ class GuardianCore:
             return []
         self.threats.forget(self.risk.forget_stale(now))
         own = self.own.position
-        positions = self.threats.positions(now)
+        positions = self.threat_positions = self.threats.positions(now)
         for threat_id, position in positions.items():
             self.risk.observe_threat(threat_id, now, _distance(own, position))
         self.assessment = self.risk.assess(now)
@@ -105,6 +107,21 @@ class GuardianCore:
             behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges
         )
         return self._changed(intents)
+
+    def record(self, now: float, intents: list[Intent]) -> dict:
+        """The last decision as a JSON-ready dict, for decision logs and plots."""
+        assessment = self.assessment
+        return {
+            "kind": "decision",
+            "t": now,
+            "risk": _finite_or_none(assessment.total),
+            "factors": {name: _finite_or_none(v) for name, v in assessment.contributions.items()},
+            "threat": assessment.threat_id,
+            "behaviour": str(self.trigger.state),
+            "own": list(self.own.position) if self.own else None,
+            "threats": {threat_id: list(p) for threat_id, p in self.threat_positions.items()},
+            "intents": [intent_record(i) for i in intents],
+        }
 
     def _changed(self, intents: list[Intent]) -> list[Intent]:
         """Only what differs from what is already in force goes out."""
@@ -116,6 +133,18 @@ class GuardianCore:
                 self.navigation = intent
                 out.append(intent)
         return out
+
+
+def intent_record(intent: Intent) -> dict:
+    record: dict = {"type": type(intent).__name__, "behaviour": str(intent.behaviour)}
+    if isinstance(intent, GoTo):
+        record["target"] = list(intent.target)
+        record["speed_mps"] = intent.speed_mps
+    return record
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def _distance(a: Vec3, b: Vec3) -> float:

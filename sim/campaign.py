@@ -115,7 +115,10 @@ def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
     return core.handle(own, t)
 
 
-def run_encounter(campaign: Campaign, set_index: int, mode: str, configuration: str) -> EncounterResult:
+def run_encounter(
+    campaign: Campaign, set_index: int, mode: str, configuration: str, trace: list[dict] | None = None
+) -> EncounterResult:
+    """One encounter to its end. With ``trace``, appends decision-log records (with ground truth) to it."""
     world_config = campaign.world_for(mode)
     world = World(world_config)
     scenario = generate(campaign.seed, set_index, world_config)
@@ -126,8 +129,13 @@ def run_encounter(campaign: Campaign, set_index: int, mode: str, configuration: 
     core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
     state, observation = world.initial(scenario, world_rng)
     control = RoverControl()
+    if trace is not None:
+        trace.append(encounter_header(campaign, scenario, mode, configuration))
     while True:
-        control = control_after(control, feed(core, observation))
+        intents = feed(core, observation)
+        control = control_after(control, intents)
+        if trace is not None:
+            trace.append(core.record(observation.t, intents) | {"truth": truth(state)})
         step = world.step(state, control, world_rng)
         if control.release_parcel:
             control = RoverControl(control.mode, control.target, control.speed_mps)
@@ -137,6 +145,9 @@ def run_encounter(campaign: Campaign, set_index: int, mode: str, configuration: 
     core.end(state.t)
     rover, drone = state.rover, state.drone
     final = math.sqrt((rover.n - drone.n) ** 2 + (rover.e - drone.e) ** 2 + drone.altitude**2)
+    if trace is not None:
+        trace.append(core.record(state.t, []) | {"truth": truth(state)})
+        trace.append({"kind": "outcome", "t": state.t, "outcome": state.outcome, "final_distance_m": final})
     return EncounterResult(
         set_index=set_index,
         mode=mode,
@@ -149,6 +160,40 @@ def run_encounter(campaign: Campaign, set_index: int, mode: str, configuration: 
         parcel_released=not rover.has_parcel,
         parcel_taken=state.parcel_taken,
     )
+
+
+def encounter_header(campaign: Campaign, scenario, mode: str, configuration: str) -> dict:
+    return {
+        "kind": "encounter",
+        "t": 0.0,
+        "seed": campaign.seed,
+        "set": scenario.index,
+        "mode": mode,
+        "configuration": configuration,
+        "goal": list(scenario.goal),
+        "refuges": [list(scenario.refuge)],
+        "home": list(scenario.rover),
+        "thresholds": campaign.guardian_for(configuration).trigger.thresholds.model_dump(),
+        "enabled": [str(b) for b in campaign.guardian_for(configuration).trigger.enabled],
+    }
+
+
+def truth(state) -> dict:
+    """Where the vehicles really are (a trace's ground truth, beside what the guardian believed)."""
+    rover, drone = state.rover, state.drone
+    return {"rover": [rover.n, rover.e, 0.0], "drone": [drone.n, drone.e, -drone.altitude], "parcel": state.parcel}
+
+
+def write_trace(records: list[dict], path: Path) -> None:
+    from guardian.logs.decisions import DecisionLog
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists():
+        path.unlink()
+    log = DecisionLog.open(path)
+    for record in records:
+        log.write(record)
+    log.close()
 
 
 # ------------------------------------------------------------------ running

@@ -1,0 +1,155 @@
+"""Telemetry logs in the standard .tlog layout, written and read without losing good records.
+
+A .tlog is a sequence of records: an 8-byte big-endian timestamp in
+microseconds since the Unix epoch, then one raw MAVLink packet (v1 or v2, as
+it crossed the link). It is what MAVProxy and QGroundControl write and what
+pymavlink's ``mavutil.mavlink_connection`` reads.
+
+The reader is sans-I/O over a bytes object: it walks record by record, takes
+each packet's length from its own header, and on damage (a bad CRC, garbage,
+a record cut short, a clock going backwards, a message this dialect does not
+know) reports the byte offset and the reason, skips, and carries on.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+TIMESTAMP = struct.Struct(">Q")
+V1_MAGIC, V2_MAGIC = 0xFE, 0xFD
+V1_OVERHEAD = 8  # magic, len, seq, sysid, compid, msgid, crc(2)
+V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sysid, compid, msgid(3), crc(2)
+SIGNATURE_LEN = 13
+SIGNED_FLAG = 0x01
+#: How far apart two neighbouring records' clocks may plausibly be when resynchronising (1 day).
+RESYNC_WINDOW_US = 86_400_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class Record:
+    offset: int  # byte offset of the record's timestamp in the file
+    timestamp_us: int
+    packet: bytes
+    message: object  # the decoded pymavlink message
+
+
+@dataclass(frozen=True, slots=True)
+class Skipped:
+    offset: int
+    reason: str
+
+
+def packet_length(buffer: bytes, start: int) -> int | None:
+    """Length of the MAVLink packet starting at ``start``, from its header; None if not a packet start."""
+    if start >= len(buffer):
+        return None
+    magic = buffer[start]
+    if magic == V2_MAGIC and start + 3 <= len(buffer):
+        signed = buffer[start + 2] & SIGNED_FLAG
+        return V2_OVERHEAD + buffer[start + 1] + (SIGNATURE_LEN if signed else 0)
+    if magic == V1_MAGIC and start + 2 <= len(buffer):
+        return V1_OVERHEAD + buffer[start + 1]
+    return None
+
+
+class TlogReader:
+    """Iterate the good records of a .tlog held in memory; ``skipped`` lists what was not good."""
+
+    def __init__(self, data: bytes):
+        self.data = data
+        self.skipped: list[Skipped] = []
+        self._decoder = mavlink.MAVLink(None)
+        self._decoder.robust_parsing = True
+
+    @classmethod
+    def open(cls, path: str | Path) -> TlogReader:
+        return cls(Path(path).read_bytes())
+
+    def __iter__(self) -> Iterator[Record]:
+        data, offset, last_us = self.data, 0, None
+        if not data:
+            self.skipped.append(Skipped(0, "empty log"))
+            return
+        while offset < len(data):
+            if offset + TIMESTAMP.size >= len(data):
+                self.skipped.append(Skipped(offset, f"truncated record: {len(data) - offset} bytes at the end"))
+                return
+            (timestamp_us,) = TIMESTAMP.unpack_from(data, offset)
+            start = offset + TIMESTAMP.size
+            length = packet_length(data, start)
+            if length is None:
+                self.skipped.append(Skipped(offset, "not a MAVLink packet"))
+                offset = self._resync(offset + 1, last_us)
+                continue
+            if start + length > len(data):
+                self.skipped.append(Skipped(offset, f"truncated record: packet needs {length} bytes, {len(data) - start} left"))
+                return
+            packet = data[start : start + length]
+            try:
+                message = self._decoder.decode(bytearray(packet))
+            except mavlink.MAVError as error:
+                self.skipped.append(Skipped(offset, f"corrupt packet: {error}"))
+                offset = self._resync(offset + 1, last_us)
+                continue
+            if isinstance(message, mavlink.MAVLink_unknown):
+                self.skipped.append(Skipped(offset, f"unknown message id {_message_id(packet)}"))
+            elif last_us is not None and timestamp_us < last_us:
+                self.skipped.append(Skipped(offset, f"timestamp goes backwards by {last_us - timestamp_us} us"))
+            else:
+                last_us = timestamp_us
+                yield Record(offset, timestamp_us, bytes(packet), message)
+            offset = start + length
+
+    def _resync(self, offset: int, last_us: int | None) -> int:
+        """The next offset that looks like a record: a plausible timestamp followed by a packet that checks.
+
+        Bytes between the damage and that offset are covered by the damage's report.
+        """
+        data = self.data
+        while offset + TIMESTAMP.size < len(data):
+            start = offset + TIMESTAMP.size
+            if data[start] in (V1_MAGIC, V2_MAGIC):
+                (timestamp_us,) = TIMESTAMP.unpack_from(data, offset)
+                if last_us is None or abs(timestamp_us - last_us) <= RESYNC_WINDOW_US:
+                    length = packet_length(data, start)
+                    if length is not None and start + length <= len(data) and self._checks(data[start : start + length]):
+                        return offset
+            offset += 1
+        return len(data)
+
+    def _checks(self, packet: bytes) -> bool:
+        try:
+            self._decoder.decode(bytearray(packet))
+        except mavlink.MAVError:
+            return False
+        return True
+
+
+def _message_id(packet: bytes) -> int:
+    if packet[0] == V2_MAGIC:
+        return packet[7] | packet[8] << 8 | packet[9] << 16
+    return packet[5]
+
+
+class TlogWriter:
+    """Append records and flush each one, so a killed process leaves every complete record readable."""
+
+    def __init__(self, handle: BinaryIO):
+        self.handle = handle
+
+    @classmethod
+    def open(cls, path: str | Path) -> TlogWriter:
+        return cls(open(path, "ab", buffering=0))
+
+    def write(self, timestamp_us: int, packet: bytes) -> None:
+        # One write call per record: with an unbuffered file a SIGKILL can cut only the last record.
+        self.handle.write(TIMESTAMP.pack(timestamp_us) + packet)
+
+    def close(self) -> None:
+        self.handle.close()
