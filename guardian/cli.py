@@ -60,6 +60,46 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
                 click.echo(f"trace: {log}  plot: {plot_encounter(records, log.with_suffix('.png'))}")
 
 
+@main.command()
+@click.option("--connect", required=True, metavar="URL",
+              help="The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:..., serial:DEV:BAUD.")
+@click.option("--threats", metavar="URL", default=None, help="A second link that carries threat sources.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A preset (TOML); its [world] section, if any, is ignored.")
+@click.option("--configuration", type=click.Choice(["A", "B", "C"]), default=None,
+              help="Restrict the trigger to the paper's configuration A, B or C.")
+@click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write guardian.tlog and decisions.jsonl here.")
+@click.option("-v", "--verbose", is_flag=True, help="Log at debug level.")
+def run(connect: str, threats: str | None, config_path: Path | None, configuration: str | None,
+        log_dir: Path | None, verbose: bool) -> None:
+    """The onboard service: MAVLink in, risk and behaviours, rover modes out."""
+    import logging
+
+    from guardian.daemon.runner import run_daemon
+    from guardian.daemon.transport import parse_endpoint
+
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    config = _load_guardian_config(config_path, configuration)
+    for url in filter(None, (connect, threats)):
+        try:
+            parse_endpoint(url)
+        except ValueError as error:
+            raise click.BadParameter(str(error)) from None
+    sys.exit(run_daemon(config, connect, threats, log_dir))
+
+
+def _load_guardian_config(config_path: Path | None, configuration: str | None):
+    from guardian.config import GuardianConfig, load_config
+
+    try:
+        config = load_config(config_path)[0] if config_path else GuardianConfig()
+        return config.with_configuration(configuration) if configuration else config
+    except ConfigError as error:
+        raise click.ClickException(str(error)) from None
+
+
 @main.group()
 def plot() -> None:
     """Draw encounters and campaigns as PNG pictures."""

@@ -155,10 +155,59 @@ class BehaviourConfig(Frozen):
         return self.cruise_speed_mps * self.escape_speed_factor
 
 
+class LatLon(Frozen):
+    lat: float = Field(ge=-90, le=90)
+    lon: float = Field(ge=-180, le=180)
+
+
+class LinkConfig(Frozen):
+    """Who is who on the MAVLink network (DESIGN.md, "MAVLink profile")."""
+
+    system_id: int = Field(1, ge=1, le=255)  # the vehicle's system id; guardian is one of its components
+    component_id: int = Field(191, ge=1, le=255)  # MAV_COMP_ID_ONBOARD_COMPUTER
+    autopilot_component: int = Field(1, ge=1, le=255)
+    threat_systems: tuple[int, ...] | None = None  # None: any other system reporting a position
+    friendly_systems: tuple[int, ...] = (255,)  # ground stations are not threats
+    heartbeat_period_s: float = Field(1.0, gt=0)
+    collision_period_s: float = Field(1.0, gt=0)  # COLLISION per tracked threat
+
+
+class CommandConfig(Frozen):
+    ack_timeout_s: float = Field(0.5, gt=0)  # as MAVSDK: resend every 0.5 s ...
+    ack_attempts: int = Field(4, ge=1, le=20)  # ... 4 sends, then TIMEOUT
+    on_failure: Literal["hold", "report"] = "hold"  # a refused or unanswered mode change
+
+
+class SafetyConfig(Frozen):
+    stale_telemetry_s: float = Field(3.0, gt=0)  # own state older than this: degraded
+    heartbeat_timeout_s: float = Field(3.0, gt=0)  # autopilot heartbeat lost: degraded
+    degraded_action: Literal["hold", "stop"] = "hold"  # HOLD the rover, or stop commanding
+
+
+class SigningConfig(Frozen):
+    key_hex: str | None = Field(None, pattern=r"^[0-9a-fA-F]{64}$")  # the 32-byte MAVLink 2 secret key
+    link_id: int = Field(0, ge=0, le=255)
+    require_signed_telemetry: bool = False  # ignore unsigned messages when a key is set
+
+    @property
+    def key(self) -> bytes | None:
+        return bytes.fromhex(self.key_hex) if self.key_hex else None
+
+
+class DaemonConfig(Frozen):
+    link: LinkConfig = LinkConfig()
+    commands: CommandConfig = CommandConfig()
+    safety: SafetyConfig = SafetyConfig()
+    signing: SigningConfig = SigningConfig()
+    goal: LatLon | None = None  # overrides the mission's last waypoint
+    refuges: tuple[LatLon, ...] | None = None  # override the rally points
+
+
 class GuardianConfig(Frozen):
     risk: RiskConfig = RiskConfig()
     trigger: TriggerConfig = TriggerConfig()
     behaviours: BehaviourConfig = BehaviourConfig()
+    daemon: DaemonConfig = DaemonConfig()
 
     def with_configuration(self, name: str) -> GuardianConfig:
         """This configuration with the trigger restricted to the paper's configuration A, B or C."""

@@ -1,0 +1,1 @@
+"""The asyncio shell around GuardianService: sockets and serial ports, timers, signals, log files."""

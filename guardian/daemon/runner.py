@@ -1,0 +1,159 @@
+"""``guardian run``: the daemon's event loop around GuardianService.
+
+Bytes from the links go to the service with the loop's monotonic time; the
+service's packets go back out on the autopilot link; every packet received
+or sent is appended to the .tlog and every record to the decision log, each
+written and flushed as it happens. A 20 ms timer lets time pass (heartbeats,
+retries, staleness).
+
+Stopping: SIGINT or SIGTERM ends the loop cleanly. If the guardian holds the
+rover (it took over the mode for a behaviour), it first hands it back to the
+mode it took over from, as when a threat clears, and waits for that ACK
+(at most ack_timeout_s x ack_attempts); otherwise it leaves the mode alone.
+Then the logs are closed. An exception inside a handler is logged with its
+traceback and the daemon exits with status 1, for systemd to restart it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from guardian.config import GuardianConfig
+from guardian.daemon.transport import open_link
+from guardian.events import ResumeTask
+from guardian.logs.decisions import DecisionLog
+from guardian.logs.tlog import TlogWriter
+from guardian.service import GuardianService
+
+log = logging.getLogger("guardian.daemon")
+POLL_PERIOD_S = 0.02
+SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
+
+
+def signing_timestamp_now() -> int:
+    return int((time.time() - SIGNING_EPOCH) * 100_000)
+
+
+@dataclass
+class Daemon:
+    config: GuardianConfig
+    connect: str
+    threats: str | None = None
+    log_dir: Path | None = None
+    seed: int = 0
+    service: GuardianService = field(init=False)
+    failure: BaseException | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        self.service = GuardianService(self.config, np.random.default_rng(self.seed), signing_timestamp_now())
+        self.links = [open_link(self.connect)] + ([open_link(self.threats)] if self.threats else [])
+        self.tlog: TlogWriter | None = None
+        self.decisions: DecisionLog | None = None
+        self.stopping: asyncio.Event | None = None
+
+    # ------------------------------------------------------------- wiring
+
+    def _open_logs(self) -> None:
+        if self.log_dir is None:
+            return
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.tlog = TlogWriter.open(self.log_dir / "guardian.tlog")
+        self.decisions = DecisionLog.open(self.log_dir / "decisions.jsonl")
+
+    def _received(self, data: bytes) -> None:
+        try:
+            now = time.monotonic()
+            packets = self.service.receive(data, now)
+            if self.tlog is not None:
+                stamp = time.time_ns() // 1000
+                for packet in packets:
+                    self.tlog.write(stamp, packet)
+            self._flush()
+        except Exception as error:  # a broken handler must not be silently swallowed by the loop
+            self._fail(error)
+
+    def _flush(self) -> None:
+        outgoing = self.service.take_outgoing()
+        if outgoing:
+            stamp = time.time_ns() // 1000
+            autopilot = self.links[0]
+            for packet in outgoing:
+                autopilot.send(packet)
+                if self.tlog is not None:
+                    self.tlog.write(stamp, packet)
+        records = self.service.take_records()
+        if self.decisions is not None:
+            for record in records:
+                self.decisions.write(record)
+
+    def _fail(self, error: BaseException) -> None:
+        log.exception("guardian handler failed; stopping", exc_info=error)
+        self.failure = error
+        if self.stopping is not None:
+            self.stopping.set()
+
+    # --------------------------------------------------------------- loop
+
+    async def run(self) -> int:
+        self.stopping = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(signum, self.stopping.set)
+        self._open_logs()
+        try:
+            for link in self.links:
+                await link.start(self._received)
+            log.info("guardian running on %s%s", self.connect, f" (threats on {self.threats})" if self.threats else "")
+            while not self.stopping.is_set():
+                try:
+                    self.service.poll(time.monotonic())
+                    self._flush()
+                except Exception as error:
+                    self._fail(error)
+                    break
+                try:
+                    await asyncio.wait_for(self.stopping.wait(), POLL_PERIOD_S)
+                except asyncio.TimeoutError:
+                    pass
+            if self.failure is None:
+                await self._hand_back()
+        finally:
+            self._close()
+        return 1 if self.failure is not None else 0
+
+    async def _hand_back(self) -> None:
+        commander = self.service.commander
+        if commander.saved_mode is None:
+            return
+        log.info("stopping: handing the rover back to the mode it was taken over from")
+        commander.apply([ResumeTask()], self.service.decoder.autopilot_t, time.monotonic())
+        self._flush()
+        commands = self.config.daemon.commands
+        deadline = time.monotonic() + commands.ack_timeout_s * (commands.ack_attempts + 1)
+        while (commander.inflight is not None or commander.queue) and time.monotonic() < deadline:
+            await asyncio.sleep(POLL_PERIOD_S)
+            self.service.poll(time.monotonic())
+            self._flush()
+
+    def _close(self) -> None:
+        for link in self.links:
+            link.close()
+        if self.decisions is not None:
+            self.decisions.write({"kind": "stopped", "link_t": time.monotonic(), "commands": self.service.command_summary(),
+                                  "counters": dict(self.service.counters), "rejected": dict(self.service.decoder.rejected)
+                                  | dict(self.service.core.rejected)})
+            self.decisions.close()
+        if self.tlog is not None:
+            self.tlog.close()
+
+
+def run_daemon(config: GuardianConfig, connect: str, threats: str | None, log_dir: Path | None) -> int:
+    daemon = Daemon(config, connect, threats, log_dir)
+    return asyncio.run(daemon.run())

@@ -1,0 +1,170 @@
+"""guardian's MAVLink codec, sans-I/O: decoded messages in, core events out; reports and commands as messages.
+
+Time: the core runs on the autopilot's clock. Own-state messages carry it
+(``time_boot_ms``); a threat message is stamped with the latest autopilot time
+seen, since a threat's own clock (another system's boot time) means nothing
+here. Replaying a log therefore reproduces the live run's times exactly.
+
+Positions: GLOBAL_POSITION_INT and friends convert to local NED about the
+autopilot's HOME_POSITION (units.ned_from_geodetic); until home is known no
+position is passed on, so every event the core sees is in one frame.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.events import Event, OwnState, ThreatPosition
+from guardian.mavlink.units import (
+    Geodetic,
+    deg_from_degE7,
+    m_from_cm,
+    m_from_mm,
+    ned_from_geodetic,
+    rad_from_cdeg,
+    valid_lat_lon,
+)
+
+UNKNOWN_HEADING_CDEG = 65535  # GLOBAL_POSITION_INT.hdg when unknown
+UNKNOWN_BATTERY = -1  # BATTERY_STATUS / SYS_STATUS battery_remaining when unknown
+GCS_SYSTEM_ID = 255
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotStatus:
+    """The autopilot's HEARTBEAT: its mode (ArduPilot custom_mode) and whether it is armed."""
+
+    mode: int
+    armed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class MissionState:
+    """MISSION_CURRENT: the current item and how many the mission has."""
+
+    seq: int
+    total: int
+
+
+class TelemetryDecoder:
+    """Turns what the autopilot and the threat sources send into core events and link notes.
+
+    ``decode(message)`` returns a list of core events (OwnState, ThreatPosition)
+    and notes for the link layer (AutopilotStatus, MissionState, the raw
+    COMMAND_ACK and mission-protocol messages). Messages that cannot be used are
+    dropped and counted in ``rejected`` by reason.
+    """
+
+    def __init__(
+        self,
+        own_system: int = 1,
+        own_component: int = 1,
+        threat_systems: frozenset[int] | None = None,
+        friendly_systems: frozenset[int] = frozenset({GCS_SYSTEM_ID}),
+    ):
+        self.own_system = own_system
+        self.own_component = own_component
+        self.threat_systems = threat_systems  # None: any other system that reports a position
+        self.friendly_systems = friendly_systems
+        self.home: Geodetic | None = None
+        self.autopilot_t: float | None = None
+        self.battery_pct: float | None = None
+        self.rejected: Counter[str] = Counter()
+
+    def decode(self, message) -> list:
+        kind = message.get_type()
+        system = message.get_srcSystem()
+        if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
+            self.rejected["unparseable_or_unknown_message"] += 1
+            return []
+        if system == self.own_system and message.get_srcComponent() == self.own_component:
+            return self._from_autopilot(kind, message)
+        return self._from_other(kind, system, message)
+
+    # ------------------------------------------------------------ own rover
+
+    def _from_autopilot(self, kind: str, message) -> list:
+        if kind == "HEARTBEAT":
+            if message.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
+                return []
+            armed = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            return [AutopilotStatus(int(message.custom_mode), armed)]
+        if kind == "HOME_POSITION":
+            return self._home(message)
+        if kind == "GLOBAL_POSITION_INT":
+            return self._own_position(message)
+        if kind == "BATTERY_STATUS":
+            self._battery(message.battery_remaining)
+            return []
+        if kind == "SYS_STATUS":
+            if self.battery_pct is None:  # BATTERY_STATUS, where sent, is the better source
+                self._battery(message.battery_remaining)
+            return []
+        if kind == "MISSION_CURRENT":
+            return [MissionState(int(message.seq), int(getattr(message, "total", 0) or 0))]
+        if kind in ("COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_INT",
+                    "MISSION_REQUEST", "STATUSTEXT"):
+            return [message]
+        return []
+
+    def _home(self, message) -> list:
+        lat, lon = deg_from_degE7(message.latitude), deg_from_degE7(message.longitude)
+        if not valid_lat_lon(lat, lon) or (message.latitude == 0 and message.longitude == 0):
+            self.rejected["home_position_invalid"] += 1
+            return []
+        self.home = Geodetic(lat, lon, m_from_mm(message.altitude))
+        return []
+
+    def _own_position(self, message) -> list[Event]:
+        self._clock(message.time_boot_ms)
+        local = self._local(message.lat, message.lon, message.alt, "own_position")
+        if local is None:
+            return []
+        velocity = (m_from_cm(message.vx), m_from_cm(message.vy), m_from_cm(message.vz))
+        heading = 0.0 if message.hdg == UNKNOWN_HEADING_CDEG else rad_from_cdeg(message.hdg)
+        return [OwnState(self.autopilot_t, local, velocity, heading, self.battery_pct)]
+
+    def _clock(self, time_boot_ms: int) -> None:
+        t = time_boot_ms / 1000.0
+        if self.autopilot_t is not None and t < self.autopilot_t:
+            # A reboot, or a late duplicate: the core's time never runs backwards.
+            self.rejected["autopilot_clock_went_backwards"] += 1
+            return
+        self.autopilot_t = t
+
+    def _battery(self, remaining: int) -> None:
+        if remaining == UNKNOWN_BATTERY:
+            return
+        if not 0 <= remaining <= 100:
+            self.rejected["battery_out_of_range"] += 1
+            return
+        self.battery_pct = float(remaining)
+
+    def _local(self, lat_e7: int, lon_e7: int, alt_mm: int, what: str) -> tuple[float, float, float] | None:
+        if self.home is None:
+            self.rejected[f"{what}_before_home"] += 1
+            return None
+        lat, lon = deg_from_degE7(lat_e7), deg_from_degE7(lon_e7)
+        if not valid_lat_lon(lat, lon) or (lat_e7 == 0 and lon_e7 == 0):
+            self.rejected[f"{what}_invalid_lat_lon"] += 1
+            return None
+        return ned_from_geodetic(Geodetic(lat, lon, m_from_mm(alt_mm)), self.home)
+
+    # --------------------------------------------------------------- threats
+
+    def _from_other(self, kind: str, system: int, message) -> list:
+        if kind != "GLOBAL_POSITION_INT" or system in self.friendly_systems or system == self.own_system:
+            return []  # our own vehicle's other components (guardian included) are not threats
+        if self.threat_systems is not None and system not in self.threat_systems:
+            self.rejected["position_from_unknown_system"] += 1
+            return []
+        if self.autopilot_t is None:
+            self.rejected["threat_before_autopilot_clock"] += 1
+            return []
+        local = self._local(message.lat, message.lon, message.alt, "threat_position")
+        if local is None:
+            return []
+        return [ThreatPosition(self.autopilot_t, f"mavlink:{system}", local, "mavlink")]

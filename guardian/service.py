@@ -1,0 +1,302 @@
+"""The whole guardian as one sans-I/O protocol object: MAVLink bytes in, MAVLink bytes and log records out.
+
+``receive(data, now)`` takes whatever bytes the link delivered (a datagram, a
+piece of a TCP stream, one .tlog record) and ``poll(now)`` lets time pass;
+``take_outgoing()`` and ``take_records()`` hand back the packets to send and
+the decision-log records to write. ``now`` is the link's clock (monotonic
+seconds live, the log's timestamps in replay); the core itself runs on the
+autopilot's clock, carried by the telemetry. The asyncio daemon and replay
+are thin shells around this object, so both take the same decisions from the
+same messages.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.config import GuardianConfig, LatLon
+from guardian.core import GuardianCore
+from guardian.events import Behaviour, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
+from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecoder
+from guardian.mavlink.commander import CommandingConfig, RoverCommander
+from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
+from guardian.mavlink.units import Geodetic, geodetic_from_ned, ned_from_geodetic
+
+SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SEVERITY_WARNING,
+            "notice": mavlink.MAV_SEVERITY_NOTICE, "info": mavlink.MAV_SEVERITY_INFO}
+STATUSTEXT_LEN = 50
+HOME_REQUEST_PERIOD_S = 1.0
+WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
+RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+
+
+class GuardianService:
+    def __init__(self, config: GuardianConfig, rng: np.random.Generator, signing_timestamp: int = 0):
+        daemon = config.daemon
+        self.config = config
+        link = daemon.link
+        self.mav = mavlink.MAVLink(None, srcSystem=link.system_id, srcComponent=link.component_id)
+        self.mav.robust_parsing = True
+        if daemon.signing.key is not None:
+            self._setup_signing(signing_timestamp)
+        self.decoder = TelemetryDecoder(
+            own_system=link.system_id,
+            own_component=link.autopilot_component,
+            threat_systems=frozenset(link.threat_systems) if link.threat_systems is not None else None,
+            friendly_systems=frozenset(link.friendly_systems),
+        )
+        self.core = GuardianCore(config, rng)
+        self.commander = RoverCommander(
+            CommandingConfig(link.system_id, link.autopilot_component, daemon.commands.ack_timeout_s,
+                             daemon.commands.ack_attempts, daemon.commands.on_failure),
+            to_global=self.to_global,
+        )
+        self.downloads = {name: MissionDownloader(kind, link.system_id, link.autopilot_component)
+                          for name, kind in MISSION_TYPES.items()}
+        self.mission_total: int | None = None
+        self.rally_after_mission = False
+        self.outgoing: list[bytes] = []
+        self.records: list[dict] = []
+        self.counters: Counter[str] = Counter()
+        self.started_at: float | None = None  # link time of the autopilot's first heartbeat
+        self.last_own_at: float | None = None
+        self.last_heartbeat_at: float | None = None
+        self.degraded: str | None = None
+        self.next_heartbeat_at = 0.0
+        self.next_home_request_at = 0.0
+        self.behaviour = self.core.behaviour
+        self._commands_logged = 0
+
+    def _setup_signing(self, timestamp: int) -> None:
+        signing = self.config.daemon.signing
+        self.mav.signing.secret_key = signing.key
+        self.mav.signing.link_id = signing.link_id
+        self.mav.signing.timestamp = timestamp  # 10 us units since 2015-01-01, from the shell's clock
+        self.mav.signing.sign_outgoing = True
+        self.mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: not signing.require_signed_telemetry
+
+    # ------------------------------------------------------------ input
+
+    def receive(self, data: bytes, now: float) -> list[bytes]:
+        """Parse link bytes; returns the complete packets that were read (for the telemetry log)."""
+        packets: list[bytes] = []
+        rejected_before = self.mav.signing.reject_count
+        for message in self.mav.parse_buffer(data) or []:
+            if message.get_type() == "BAD_DATA":
+                self.counters["bad_data"] += 1
+                continue
+            packets.append(bytes(message.get_msgbuf()))
+            self.counters["received"] += 1
+            self.handle_message(message, now)
+        refused = self.mav.signing.reject_count - rejected_before
+        if refused:
+            self.counters["unsigned_or_badly_signed"] += refused
+            self._notice(f"refused {refused} unsigned or badly signed message(s)", now, "warning")
+        return packets
+
+    def handle_message(self, message, now: float) -> None:
+        for item in self.decoder.decode(message):
+            if isinstance(item, OwnState):
+                self.last_own_at = now
+                self._decide(item, now)
+            elif isinstance(item, ThreatPosition):
+                self.core.handle(item, item.t)
+                if self.core.own is not None:
+                    # Decide now rather than at the next own state: reaction latency counts from here.
+                    self._decide(Tick(item.t), now)
+            elif isinstance(item, AutopilotStatus):
+                self._autopilot_status(item, now)
+            elif isinstance(item, MissionState):
+                if self.mission_total is not None and item.total != self.mission_total:
+                    self._notice("mission changed; downloading it again", now, "info")
+                    self._start_downloads(now)
+                self.mission_total = item.total
+            else:
+                self._link_message(item, now)
+        self._flush_commander(now)
+
+    def _autopilot_status(self, status: AutopilotStatus, now: float) -> None:
+        self.last_heartbeat_at = now
+        if self.started_at is None:
+            self.started_at = now
+            self._start_downloads(now)
+        self.commander.on_status(status, now)
+
+    def _link_message(self, message, now: float) -> None:
+        kind = message.get_type()
+        if kind == "COMMAND_ACK":
+            self.commander.on_ack(message, now)
+            return
+        for name, download in self.downloads.items():
+            was_active = download.active
+            self._send(download.on_message(message, now))
+            self._download_progress(name, was_active, now)
+
+    def _download_progress(self, name: str, was_active: bool, now: float) -> None:
+        download = self.downloads[name]
+        if not was_active or download.active:
+            return
+        if download.done:
+            self._mission_loaded(name, now)
+        elif download.failed:
+            self._notice(f"{name} download failed: {download.failed}", now, "warning")
+
+    # ------------------------------------------------------------ deciding
+
+    def _decide(self, event: OwnState | Tick, now: float) -> None:
+        intents = self.core.handle(event, event.t)
+        record = self.core.record(event.t, intents)
+        record["link_t"] = now
+        self.records.append(record)
+        behaviour = self.core.behaviour
+        if behaviour != self.behaviour:
+            self._behaviour_changed(behaviour, now)
+        if intents and self.degraded is None:
+            self.commander.apply(intents, event.t, now)
+
+    def _behaviour_changed(self, behaviour, now: float) -> None:
+        assessment = self.core.assessment
+        threat = f", threat {assessment.threat_id}" if assessment.threat_id else ""
+        severity = "info" if behaviour == Behaviour.GOAL else "warning"
+        self._notice(f"{behaviour} (risk {assessment.total:.1f}{threat})", now, severity)
+        self.behaviour = behaviour
+
+    # -------------------------------------------------------------- time
+
+    def poll(self, now: float) -> None:
+        if now >= self.next_heartbeat_at:
+            status = mavlink.MAV_STATE_CRITICAL if self.degraded else mavlink.MAV_STATE_ACTIVE
+            self._send([mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, status, 3)])
+            self.next_heartbeat_at = now + self.config.daemon.link.heartbeat_period_s
+        if self.started_at is not None and self.decoder.home is None and now >= self.next_home_request_at:
+            self._send([mavlink.MAVLink_command_long_message(
+                self.config.daemon.link.system_id, self.config.daemon.link.autopilot_component,
+                mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)])
+            self.next_home_request_at = now + HOME_REQUEST_PERIOD_S
+        for name, download in self.downloads.items():
+            was_active = download.active
+            self._send(download.poll(now))
+            self._download_progress(name, was_active, now)
+        self._check_health(now)
+        self.commander.poll(now)
+        self._flush_commander(now)
+
+    def _check_health(self, now: float) -> None:
+        if self.started_at is None:
+            return
+        safety = self.config.daemon.safety
+        problem = None
+        if self.last_heartbeat_at is not None and now - self.last_heartbeat_at > safety.heartbeat_timeout_s:
+            problem = f"autopilot heartbeat lost for {now - self.last_heartbeat_at:.1f} s"
+        elif now - (self.last_own_at if self.last_own_at is not None else self.started_at) > safety.stale_telemetry_s:
+            problem = "own-state telemetry stale"
+        if problem and self.degraded is None:
+            self.degraded = problem
+            self.records.append({"kind": "degraded", "link_t": now, "t": self.decoder.autopilot_t, "reason": problem})
+            self._notice(f"degraded: {problem}", now, "critical")
+            if safety.degraded_action == "hold":
+                self.commander.hold_now(self.decoder.autopilot_t, now, problem)
+        elif problem is None and self.degraded is not None:
+            self.records.append({"kind": "recovered", "link_t": now, "t": self.decoder.autopilot_t})
+            self._notice("telemetry back; guardian resumes", now, "notice")
+            self.degraded = None
+            self.core.navigation = None  # re-send whatever the current behaviour asks for
+
+    # ------------------------------------------------------------ mission
+
+    def _start_downloads(self, now: float) -> None:
+        # One download at a time: the mission first, then the rally points.
+        self._send(self.downloads["mission"].start(now))
+        self.rally_after_mission = True
+
+    def _mission_loaded(self, name: str, now: float) -> None:
+        download = self.downloads[name]
+        if name == "mission":
+            if self.rally_after_mission:
+                self.rally_after_mission = False
+                self._send(self.downloads["rally"].start(now))
+            self._set_goal(download.items, now)
+        else:
+            self._set_refuges(download.items, now)
+
+    def _set_goal(self, items: list, now: float) -> None:
+        override = self.config.daemon.goal
+        waypoints = [self.from_item(i) for i in items if i.command in WAYPOINT_COMMANDS]
+        goal = self.from_latlon(override) if override is not None else next(
+            (w for w in reversed(waypoints) if w is not None), None)
+        if goal is None:
+            self._notice("no delivery goal: the mission has no waypoint", now, "warning")
+            return
+        self.core.handle(MissionGoal(self.decoder.autopilot_t or 0.0, goal), self.decoder.autopilot_t or 0.0)
+        self.records.append({"kind": "mission", "link_t": now, "goal": list(goal)})
+
+    def _set_refuges(self, items: list, now: float) -> None:
+        override = self.config.daemon.refuges
+        if override is not None:
+            places = [self.from_latlon(p) for p in override]
+        else:
+            places = [self.from_item(i) for i in items if i.command in RALLY_COMMANDS]
+        refuges = tuple(p for p in places if p is not None)
+        self.core.handle(Refuges(self.decoder.autopilot_t or 0.0, refuges), self.decoder.autopilot_t or 0.0)
+        self.records.append({"kind": "refuges", "link_t": now, "refuges": [list(r) for r in refuges]})
+
+    def from_item(self, item) -> Vec2 | None:
+        if self.decoder.home is None or (item.x == 0 and item.y == 0):
+            return None
+        north, east, _ = ned_from_geodetic(Geodetic(item.x * 1e-7, item.y * 1e-7, self.decoder.home.alt_m),
+                                           self.decoder.home)
+        return (north, east)
+
+    def from_latlon(self, place: LatLon) -> Vec2 | None:
+        if self.decoder.home is None:
+            return None
+        north, east, _ = ned_from_geodetic(Geodetic(place.lat, place.lon, self.decoder.home.alt_m), self.decoder.home)
+        return (north, east)
+
+    def to_global(self, target: Vec2) -> Geodetic | None:
+        if self.decoder.home is None:
+            return None
+        return geodetic_from_ned(target[0], target[1], 0.0, self.decoder.home)
+
+    # ------------------------------------------------------------ output
+
+    def _notice(self, text: str, now: float, severity: str = "info") -> None:
+        message = f"guardian: {text}"
+        self.records.append({"kind": "status", "link_t": now, "t": self.decoder.autopilot_t, "text": message})
+        self._send([mavlink.MAVLink_statustext_message(SEVERITY[severity], message[:STATUSTEXT_LEN].encode(), 0, 0)])
+
+    def _flush_commander(self, now: float) -> None:
+        self._send(self.commander.take_outgoing())
+        for text in self.commander.notices:
+            self._notice(text, now, "warning")
+        self.commander.notices.clear()
+        for record in self.commander.records[self._commands_logged:]:
+            self.records.append({"kind": "command", "link_t": record.sent_t, "t": record.core_t,
+                                 "command": record.command})
+        self._commands_logged = len(self.commander.records)
+        for record in self.commander.take_resolved():
+            self.records.append({"kind": "ack", "link_t": record.ack_t, "t": record.core_t,
+                                 "command": record.command, "ack": record.ack, "attempts": record.attempts})
+
+    def _send(self, messages: list) -> None:
+        for message in messages:
+            self.outgoing.append(bytes(message.pack(self.mav)))
+            self.counters["sent"] += 1
+
+    def take_outgoing(self) -> list[bytes]:
+        out, self.outgoing = self.outgoing, []
+        return out
+
+    def take_records(self) -> list[dict]:
+        out, self.records = self.records, []
+        return out
+
+    def command_summary(self) -> list[dict]:
+        """Every command with its ACK, for the demo's summary and the end of the decision log."""
+        return [{"command": r.command, "sent_s": r.core_t, "link_t": r.sent_t, "attempts": r.attempts, "ack": r.ack}
+                for r in self.commander.records]
+

@@ -1,0 +1,107 @@
+"""MAVLink telemetry to core events: frames, units, clocks, identities, and refusals with reasons."""
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.events import OwnState, ThreatPosition
+from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecoder
+
+from .mavlink_helpers import global_position, heartbeat, home_position, received
+
+
+def decoder_with_home(**kwargs):
+    decoder = TelemetryDecoder(**kwargs)
+    decoder.decode(received(home_position()))
+    return decoder
+
+
+def test_own_position_becomes_local_ned_on_the_autopilot_clock():
+    decoder = decoder_with_home()
+    (event,) = decoder.decode(received(global_position(12_340, 3.0, -4.0, vn=0.5)))
+    assert isinstance(event, OwnState)
+    assert event.t == pytest.approx(12.34)
+    assert event.position == pytest.approx((3.0, -4.0, 0.0), abs=0.02)
+    assert event.velocity == pytest.approx((0.5, 0.0, 0.0))
+    assert event.heading_rad == pytest.approx(math.pi / 2)
+
+
+def test_no_position_before_home_is_known():
+    decoder = TelemetryDecoder()
+    assert decoder.decode(received(global_position(1000, 1.0, 1.0))) == []
+    assert decoder.rejected == {"own_position_before_home": 1}
+
+
+def test_battery_from_battery_status_rides_on_own_state():
+    decoder = decoder_with_home()
+    battery = mavlink.MAVLink_battery_status_message(0, 0, 0, 0, [65535] * 10, -1, -1, -1, 73)
+    decoder.decode(received(battery))
+    (event,) = decoder.decode(received(global_position(2000, 0.0, 0.0)))
+    assert event.battery_pct == 73.0
+    decoder.decode(received(mavlink.MAVLink_battery_status_message(0, 0, 0, 0, [65535] * 10, -1, -1, -1, 120)))
+    assert decoder.rejected["battery_out_of_range"] == 1 and decoder.battery_pct == 73.0
+
+
+def test_heartbeat_reports_mode_and_arming():
+    decoder = TelemetryDecoder()
+    assert decoder.decode(received(heartbeat(mode=15, armed=True))) == [AutopilotStatus(15, True)]
+    assert decoder.decode(received(heartbeat(mode=4, armed=False))) == [AutopilotStatus(4, False)]
+
+
+def test_mission_current_reports_the_total():
+    decoder = TelemetryDecoder()
+    (state,) = decoder.decode(received(mavlink.MAVLink_mission_current_message(1, 3, 0, 0)))
+    assert state == MissionState(1, 3)
+
+
+def test_another_system_position_is_a_threat_stamped_with_autopilot_time():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(5_000, 0.0, 0.0)))
+    (threat,) = decoder.decode(received(global_position(999_999, 6.0, 8.0, down=-1.7), system=2))
+    assert isinstance(threat, ThreatPosition)
+    assert threat.threat_id == "mavlink:2" and threat.t == pytest.approx(5.0)
+    assert threat.position == pytest.approx((6.0, 8.0, -1.7), abs=0.02)
+
+
+def test_own_components_and_ground_stations_are_not_threats():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(5_000, 0.0, 0.0)))
+    assert decoder.decode(received(global_position(5_000, 1.0, 1.0), system=1, component=191)) == []
+    assert decoder.decode(received(global_position(5_000, 1.0, 1.0), system=255, component=190)) == []
+
+
+def test_unknown_system_is_refused_when_threats_are_listed():
+    decoder = decoder_with_home(threat_systems=frozenset({2}))
+    decoder.decode(received(global_position(5_000, 0.0, 0.0)))
+    assert decoder.decode(received(global_position(5_000, 1.0, 1.0), system=7)) == []
+    assert decoder.rejected["position_from_unknown_system"] == 1
+    assert len(decoder.decode(received(global_position(5_000, 1.0, 1.0), system=2))) == 1
+
+
+def test_threat_before_any_autopilot_time_is_refused():
+    decoder = decoder_with_home()
+    assert decoder.decode(received(global_position(5_000, 1.0, 1.0), system=2)) == []
+    assert decoder.rejected["threat_before_autopilot_clock"] == 1
+
+
+def test_invalid_coordinates_are_refused_with_a_reason():
+    decoder = decoder_with_home()
+    bad = mavlink.MAVLink_global_position_int_message(1000, 95 * 10**7, 0, 0, 0, 0, 0, 0, 0)  # latitude 95
+    assert decoder.decode(received(bad)) == []
+    zero = mavlink.MAVLink_global_position_int_message(1000, 0, 0, 0, 0, 0, 0, 0, 0)  # no fix
+    assert decoder.decode(received(zero)) == []
+    assert decoder.rejected["own_position_invalid_lat_lon"] == 2
+
+
+def test_clock_going_backwards_does_not_move_core_time_back():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(9_000, 0.0, 0.0)))
+    (late,) = decoder.decode(received(global_position(8_000, 0.0, 0.0)))
+    assert late.t == pytest.approx(9.0)
+    assert decoder.rejected["autopilot_clock_went_backwards"] == 1
+
+
+def test_ground_station_heartbeat_from_the_autopilot_ids_is_not_a_mode():
+    decoder = TelemetryDecoder()
+    assert decoder.decode(received(heartbeat(vehicle_type=mavlink.MAV_TYPE_GCS))) == []
