@@ -29,6 +29,7 @@ SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SE
             "notice": mavlink.MAV_SEVERITY_NOTICE, "info": mavlink.MAV_SEVERITY_INFO}
 STATUSTEXT_LEN = 50
 HOME_REQUEST_PERIOD_S = 1.0
+MAX_EXTRAPOLATION_S = 0.5
 WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 
@@ -68,6 +69,7 @@ class GuardianService:
         self.next_heartbeat_at = 0.0
         self.next_home_request_at = 0.0
         self.behaviour = self.core.behaviour
+        self.last_decision_t = 0.0
         self._commands_logged = 0
 
     def _setup_signing(self, timestamp: int) -> None:
@@ -106,7 +108,7 @@ class GuardianService:
                 self.core.handle(item, item.t)
                 if self.core.own is not None:
                     # Decide now rather than at the next own state: reaction latency counts from here.
-                    self._decide(Tick(item.t), now)
+                    self._decide(Tick(self._autopilot_time_now(now)), now)
             elif isinstance(item, AutopilotStatus):
                 self._autopilot_status(item, now)
             elif isinstance(item, MissionState):
@@ -146,12 +148,28 @@ class GuardianService:
 
     # ------------------------------------------------------------ deciding
 
+    def _autopilot_time_now(self, now: float) -> float:
+        """The autopilot's clock extrapolated to ``now`` from its last own-state reading.
+
+        Own-state time stamps advance only with telemetry; a threat arriving in
+        between would otherwise wait for the next own state to be sampled. The
+        extrapolation uses the link clock (the log's timestamps in replay, so it
+        replays exactly) and never reaches further than one telemetry gap of
+        MAX_EXTRAPOLATION_S, nor behind the last decision.
+        """
+        own_t, own_at = self.core.own.t, self.last_own_at
+        ahead = min(max(0.0, now - own_at), MAX_EXTRAPOLATION_S) if own_at is not None else 0.0
+        return max(own_t + ahead, self.last_decision_t)
+
     def _decide(self, event: OwnState | Tick, now: float) -> None:
+        self.last_decision_t = max(self.last_decision_t, event.t)
         intents = self.core.handle(event, event.t)
-        record = self.core.record(event.t, intents)
-        record["link_t"] = now
-        self.records.append(record)
         behaviour = self.core.behaviour
+        if isinstance(event, OwnState) or intents or behaviour != self.behaviour:
+            # One record per own-state cycle, plus any threat-driven decision that changed something.
+            record = self.core.record(event.t, intents)
+            record["link_t"] = now
+            self.records.append(record)
         if behaviour != self.behaviour:
             self._behaviour_changed(behaviour, now)
         if intents and self.degraded is None:

@@ -3,7 +3,7 @@
 Bytes from the links go to the service with the loop's monotonic time; the
 service's packets go back out on the autopilot link; every packet received
 or sent is appended to the .tlog and every record to the decision log, each
-written and flushed as it happens. A 20 ms timer lets time pass (heartbeats,
+written and flushed as it happens. A 50 ms timer lets time pass (heartbeats,
 retries, staleness).
 
 Stopping: SIGINT or SIGTERM ends the loop cleanly. If the guardian holds the
@@ -33,7 +33,7 @@ from guardian.logs.tlog import TlogWriter
 from guardian.service import GuardianService
 
 log = logging.getLogger("guardian.daemon")
-POLL_PERIOD_S = 0.02
+POLL_PERIOD_S = 0.05  # retries are 0.5 s apart; finer polling only costs CPU
 SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
 
 
