@@ -100,6 +100,52 @@ def _load_guardian_config(config_path: Path | None, configuration: str | None):
         raise click.ClickException(str(error)) from None
 
 
+EXIT_SKIPPED = 3  # replay finished, but some log records were skipped
+
+
+@main.command()
+@click.argument("tlog", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Replay with this preset [default: the one recorded in decisions.jsonl beside the log].")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the replayed decisions.jsonl here.")
+@click.option("--compare", "compare_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also replay with this preset and print where and when the decisions differ.")
+def replay(tlog: Path, config_path: Path | None, out: Path | None, compare_path: Path | None) -> None:
+    """Re-run a telemetry log (.tlog) through the decision core. Exit status 3 if records were skipped."""
+    from guardian.logs.decisions import DecisionLog
+    from guardian.replay import differences, recorded_config, replay as replay_log
+
+    seed = 0
+    if config_path is None and (recorded := recorded_config(tlog.parent)) is not None:
+        config, seed = recorded
+        click.echo(f"configuration: as recorded in {tlog.parent / 'decisions.jsonl'}")
+    else:
+        config = _load_guardian_config(config_path, None)
+    data = tlog.read_bytes()
+    result = replay_log(data, config, seed)
+    for skipped in result.skipped:
+        click.echo(f"{tlog}: byte {skipped.offset}: skipped: {skipped.reason}", err=True)
+    click.echo(f"{result.messages} messages replayed, {len(result.skipped)} skipped")
+    for t, behaviour in result.behaviours():
+        click.echo(f"  t={t:8.2f} s  {behaviour}")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        log = DecisionLog(open(out / "decisions.jsonl", "w", encoding="utf-8"))
+        for record in result.records:
+            log.write(record)
+        log.close()
+        click.echo(f"decision log: {out / 'decisions.jsonl'}")
+    if compare_path is not None:
+        other = replay_log(data, _load_guardian_config(compare_path, None), seed)
+        lines = differences(result.records, other.records)
+        click.echo(f"compared with {compare_path}: " + (f"{len(lines)} difference(s)" if lines else "no difference"))
+        for line in lines:
+            click.echo(f"  {line}")
+    if result.skipped:
+        sys.exit(EXIT_SKIPPED)
+
+
 @main.group()
 def plot() -> None:
     """Draw encounters and campaigns as PNG pictures."""

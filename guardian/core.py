@@ -37,7 +37,11 @@ MAX_RANGE_M = 100_000.0
 
 
 def plausible(values: tuple[float, ...]) -> bool:
-    return all(math.isfinite(v) and abs(v) <= MAX_RANGE_M for v in values)
+    # abs(nan) <= x is False and abs(inf) <= x is False, so one comparison per value covers both.
+    for v in values:
+        if not abs(v) <= MAX_RANGE_M:
+            return False
+    return True
 
 
 class GuardianCore:

@@ -288,7 +288,11 @@ class GuardianService:
         self._send([mavlink.MAVLink_statustext_message(SEVERITY[severity], message[:STATUSTEXT_LEN].encode(), 0, 0)])
 
     def _flush_commander(self, now: float) -> None:
-        self._send(self.commander.take_outgoing())
+        commander = self.commander
+        if not (commander.outgoing or commander.notices or commander.resolved
+                or len(commander.records) != self._commands_logged):
+            return  # the common case, once per message: nothing to do
+        self._send(commander.take_outgoing())
         for text in self.commander.notices:
             self._notice(text, now, "warning")
         self.commander.notices.clear()

@@ -9,85 +9,8 @@ from guardian.events import Behaviour
 from guardian.mavlink.units import degE7_from_deg, geodetic_from_ned
 from guardian.service import GuardianService
 
-from .mavlink_helpers import HOME, global_position, heartbeat, home_position
-
-GOAL, REFUGE = (-4.0, 3.0), (6.0, -6.0)
-
-
-class ScriptedAutopilot:
-    """Sends what a rover autopilot would and reads back what the guardian sends."""
-
-    def __init__(self, service):
-        self.service = service
-        self.autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.drone = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
-        self.reader = mavlink.MAVLink(None)
-        self.now = 0.0
-        self.mode = 10
-
-    def send(self, message, sender=None):
-        self.service.receive(bytes(message.pack(sender or self.autopilot)), self.now)
-        return self.read()
-
-    def poll(self, now):
-        self.now = now
-        self.service.poll(now)
-        return self.read()
-
-    def read(self):
-        out = []
-        for packet in self.service.take_outgoing():
-            out += self.reader.parse_buffer(packet) or []
-        return out
-
-    def item(self, seq, north_east, command, mission_type):
-        place = geodetic_from_ned(north_east[0], north_east[1], 0.0, HOME)
-        return mavlink.MAVLink_mission_item_int_message(
-            191, 1, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, 0, 0, 0, 0,
-            degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg), 0, mission_type)
-
-    def boot(self):
-        """Heartbeat, home, then answer the mission and rally downloads."""
-        sent = self.send(heartbeat(mode=10))
-        assert kinds(sent) == ["MISSION_REQUEST_LIST"]
-        assert "COMMAND_LONG" in kinds(self.poll(0.0))  # REQUEST_MESSAGE for HOME_POSITION
-        self.send(home_position())
-        plan = mavlink.MAV_MISSION_TYPE_MISSION
-        rally = mavlink.MAV_MISSION_TYPE_RALLY
-        assert kinds(self.send(mavlink.MAVLink_mission_count_message(191, 1, 2, plan))) == ["MISSION_REQUEST_INT"]
-        self.send(self.item(0, (0.0, 0.0), mavlink.MAV_CMD_NAV_WAYPOINT, plan))  # ArduPilot's home item
-        answer = self.send(self.item(1, GOAL, mavlink.MAV_CMD_NAV_WAYPOINT, plan))
-        assert kinds(answer) == ["MISSION_ACK", "MISSION_REQUEST_LIST"]
-        self.send(mavlink.MAVLink_mission_count_message(191, 1, 1, rally))
-        assert kinds(self.send(self.item(0, REFUGE, mavlink.MAV_CMD_NAV_RALLY_POINT, rally))) == ["MISSION_ACK"]
-
-
-def kinds(messages):
-    return [m.get_type() for m in messages if m.get_type() not in ("HEARTBEAT", "STATUSTEXT")]
-
-
-def commands(messages):
-    return [(m.command, m.param2) for m in messages if m.get_type() == "COMMAND_LONG"]
-
-
-def approach(pilot, start_t, seconds, start_m=8.0, speed=0.5, heartbeats=True, until_command=False):
-    """Own state and a drone closing in at ``speed``, 10 Hz; returns everything the guardian sent.
-
-    With ``until_command`` it stops as soon as the guardian sends a command, as a test that answers it would.
-    """
-    out = []
-    for k in range(int(seconds * 10)):
-        t = start_t + k / 10
-        ms = int(round(t * 1000))
-        if heartbeats and k % 10 == 0:
-            out += pilot.send(heartbeat(mode=pilot.mode))
-        out += pilot.send(global_position(ms, 0.0, 0.0))
-        out += pilot.send(global_position(ms, max(0.2, start_m - speed * (t - start_t)), 0.0, down=-1.7), pilot.drone)
-        out += pilot.poll(t)
-        if until_command and commands(out):
-            break
-    return out
-
+from .mavlink_helpers import HOME, heartbeat
+from .scripted import GOAL, REFUGE, ScriptedAutopilot, approach, commands, kinds
 
 @pytest.fixture
 def pilot():

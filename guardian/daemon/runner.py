@@ -54,6 +54,7 @@ class Daemon:
     def __post_init__(self) -> None:
         self.service = GuardianService(self.config, np.random.default_rng(self.seed), signing_timestamp_now())
         self.links = [open_link(self.connect)] + ([open_link(self.threats)] if self.threats else [])
+        self.epoch_offset_us = time.time_ns() // 1000 - time.monotonic_ns() // 1000
         self.tlog: TlogWriter | None = None
         self.decisions: DecisionLog | None = None
         self.stopping: asyncio.Event | None = None
@@ -66,13 +67,25 @@ class Daemon:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.tlog = TlogWriter.open(self.log_dir / "guardian.tlog")
         self.decisions = DecisionLog.open(self.log_dir / "decisions.jsonl")
+        # What replay needs to take the same decisions: the configuration and the seed.
+        self.decisions.write({"kind": "config", "seed": self.seed, "config": self.config.model_dump(mode="json")})
+
+    def _stamp_us(self) -> int:
+        """Monotonic time on the Unix epoch, in whole microseconds.
+
+        The service's ``now`` is exactly the .tlog's timestamp divided by 1e6,
+        so a replay of the log sees the very same times as the live run did.
+        """
+        return time.monotonic_ns() // 1000 + self.epoch_offset_us
+
+    def _now(self) -> float:
+        return self._stamp_us() / 1e6
 
     def _received(self, data: bytes) -> None:
         try:
-            now = time.monotonic()
-            packets = self.service.receive(data, now)
+            stamp = self._stamp_us()
+            packets = self.service.receive(data, stamp / 1e6)
             if self.tlog is not None:
-                stamp = time.time_ns() // 1000
                 for packet in packets:
                     self.tlog.write(stamp, packet)
             self._flush()
@@ -82,7 +95,7 @@ class Daemon:
     def _flush(self) -> None:
         outgoing = self.service.take_outgoing()
         if outgoing:
-            stamp = time.time_ns() // 1000
+            stamp = self._stamp_us()
             autopilot = self.links[0]
             for packet in outgoing:
                 autopilot.send(packet)
@@ -113,7 +126,7 @@ class Daemon:
             log.info("guardian running on %s%s", self.connect, f" (threats on {self.threats})" if self.threats else "")
             while not self.stopping.is_set():
                 try:
-                    self.service.poll(time.monotonic())
+                    self.service.poll(self._now())
                     self._flush()
                 except Exception as error:
                     self._fail(error)
@@ -133,20 +146,20 @@ class Daemon:
         if commander.saved_mode is None:
             return
         log.info("stopping: handing the rover back to the mode it was taken over from")
-        commander.apply([ResumeTask()], self.service.decoder.autopilot_t, time.monotonic())
+        commander.apply([ResumeTask()], self.service.decoder.autopilot_t, self._now())
         self._flush()
         commands = self.config.daemon.commands
         deadline = time.monotonic() + commands.ack_timeout_s * (commands.ack_attempts + 1)
         while (commander.inflight is not None or commander.queue) and time.monotonic() < deadline:
             await asyncio.sleep(POLL_PERIOD_S)
-            self.service.poll(time.monotonic())
+            self.service.poll(self._now())
             self._flush()
 
     def _close(self) -> None:
         for link in self.links:
             link.close()
         if self.decisions is not None:
-            self.decisions.write({"kind": "stopped", "link_t": time.monotonic(), "commands": self.service.command_summary(),
+            self.decisions.write({"kind": "stopped", "link_t": self._now(), "commands": self.service.command_summary(),
                                   "counters": dict(self.service.counters), "rejected": dict(self.service.decoder.rejected)
                                   | dict(self.service.core.rejected)})
             self.decisions.close()

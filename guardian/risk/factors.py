@@ -43,12 +43,15 @@ class SlopeFactor:
         self.window = SlopeWindow(config)
         self.awaiting_first = config.startup_jump
 
-    def observe(self, t: float, distance_m: float) -> None:
+    def observe(self, t: float, distance_m: float) -> bool:
+        """Take a sample if one is due; True if the score may have changed."""
         if self.awaiting_first:
             self.awaiting_first = False
             self.window.prefill_zeros(before=t)
         if self.window.due(t):
             self.window.add(t, self.signal(distance_m))
+            return True
+        return False
 
     def score(self) -> float:
         return self.beta * max(0.0, self.window.slope)
@@ -73,16 +76,18 @@ class ApproachSpeedFactor:
         self.previous_m: float | None = None
         self.startup_jump = config.startup_jump
 
-    def observe(self, t: float, distance_m: float) -> None:
+    def observe(self, t: float, distance_m: float) -> bool:
+        """Take a sample if one is due; True if the score may have changed."""
         if self.previous_m is None and self.startup_jump:
             self._prefill_zero_readings(before=t)
         if not self.window.due(t):
-            return
+            return False
         if self.previous_m is not None:
             self.window.add(t, (distance_m - self.previous_m) / self.period_s)
         else:
             self.window.next_due = t + self.period_s
         self.previous_m = distance_m
+        return True
 
     def _prefill_zero_readings(self, before: float) -> None:
         # n - 1 zero speeds, and the distance still reading 0: the first real
@@ -105,8 +110,12 @@ class BatteryFactor:
         self.beta = config.beta
         self.used_pct = 0.0
 
-    def observe(self, remaining_pct: float) -> None:
-        self.used_pct = 100.0 - min(100.0, max(0.0, remaining_pct))
+    def observe(self, remaining_pct: float) -> bool:
+        """Record the charge; True if the score changed."""
+        used = 100.0 - min(100.0, max(0.0, remaining_pct))
+        changed = used != self.used_pct
+        self.used_pct = used
+        return changed
 
     def score(self) -> float:
         return self.beta * self.used_pct

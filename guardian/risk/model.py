@@ -39,11 +39,14 @@ class ThreatFactors:
         self.last_seen_t = start_t
         self.distance_m = float("inf")
 
-    def observe(self, t: float, distance_m: float) -> None:
+    def observe(self, t: float, distance_m: float) -> bool:
+        """Feed every factor; True if any took a sample."""
         self.last_seen_t = t
         self.distance_m = distance_m
+        sampled = False
         for factor in self.factors:
-            factor.observe(t, distance_m)
+            sampled = factor.observe(t, distance_m) or sampled
+        return sampled
 
     def weighted(self) -> dict[str, float]:
         return {factor.name: factor.weight * factor.score() for factor in self.factors}
@@ -55,25 +58,39 @@ class RiskModel:
         self.start_t = start_t
         self.threats: dict[str, ThreatFactors] = {}
         self.battery = BatteryFactor(config.battery) if config.battery.enabled else None
+        # Scores change only when a factor samples; until then the last assessment stands.
+        self._changed = True
+        self._last: RiskAssessment | None = None
 
     def observe_threat(self, threat_id: str, t: float, distance_m: float) -> None:
         threat = self.threats.get(threat_id)
         if threat is None:
             threat = self.threats[threat_id] = ThreatFactors(self.config, self.start_t)
-        threat.observe(t, distance_m)
+            self._changed = True
+        if threat.observe(t, distance_m):
+            self._changed = True
 
     def observe_battery(self, remaining_pct: float) -> None:
-        if self.battery is not None:
-            self.battery.observe(remaining_pct)
+        if self.battery is not None and self.battery.observe(remaining_pct):
+            self._changed = True
 
     def forget_stale(self, t: float) -> list[str]:
         """Drop threats unseen for ``threat_timeout_s``; returns their ids."""
         stale = [tid for tid, threat in self.threats.items() if t - threat.last_seen_t > self.config.threat_timeout_s]
         for threat_id in stale:
             del self.threats[threat_id]
+            self._changed = True
         return stale
 
     def assess(self, t: float) -> RiskAssessment:
+        last = self._last
+        if not self._changed and last is not None:
+            return RiskAssessment(t, last.total, last.threat_id, last.contributions)
+        self._changed = False
+        self._last = self._assess(t)
+        return self._last
+
+    def _assess(self, t: float) -> RiskAssessment:
         worst_id, worst, worst_parts = None, 0.0, {}
         for threat_id, threat in self.threats.items():
             parts = threat.weighted()

@@ -1,0 +1,90 @@
+"""Replay: the same log and configuration give the same decisions; another configuration shows where it differs."""
+
+import numpy as np
+from click.testing import CliRunner
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.cli import EXIT_SKIPPED, main
+from guardian.config import GuardianConfig
+from guardian.logs.tlog import TlogWriter
+from guardian.replay import behaviour_changes, commands_of, differences, replay
+from guardian.service import GuardianService
+
+from .scripted import ScriptedAutopilot, approach, commands
+
+CONFIG = GuardianConfig().with_configuration("B")
+
+
+def record_session():
+    """A guardian run against the scripted autopilot: its tlog and the records it wrote live."""
+    service = GuardianService(CONFIG, np.random.default_rng(0))
+    pilot = ScriptedAutopilot(service)
+    pilot.boot()
+    sent = approach(pilot, 1.0, 16.0, until_command=True)
+    for command, _ in commands(sent):
+        pilot.send(mavlink.MAVLink_command_ack_message(command, 0, 0, 0, 1, 191))
+    for command, _ in commands(pilot.read()):
+        pilot.send(mavlink.MAVLink_command_ack_message(command, 0, 0, 0, 1, 191))
+    approach(pilot, pilot.now + 0.1, 6.0, start_m=0.2, speed=0.0)  # the drone hovers overhead
+    return pilot.tlog, service.take_records()
+
+
+def tlog_bytes(entries):
+    import io
+
+    handle = io.BytesIO()
+    writer = TlogWriter(handle)
+    for stamp, packet in entries:
+        writer.write(stamp, packet)
+    return handle.getvalue()
+
+
+def test_replay_with_the_recording_configuration_reproduces_the_decisions():
+    entries, live = record_session()
+    assert [b for _, b in behaviour_changes(live)][:1] == ["flee"]
+    result = replay(tlog_bytes(entries), CONFIG, seed=0)
+    assert result.skipped == []
+    assert behaviour_changes(result.records) == behaviour_changes(live)
+    assert commands_of(result.records) == commands_of(live)
+    decisions = [r for r in result.records if r["kind"] == "decision"]
+    assert decisions == [r for r in live if r["kind"] == "decision"]
+
+
+def test_another_configuration_reports_where_decisions_differ():
+    entries, live = record_session()
+    calm = GuardianConfig.model_validate(
+        {"trigger": {"enabled": ["flee"], "thresholds": {"flee": 500.0, "protean": None, "refuge": None}}})
+    other = replay(tlog_bytes(entries), calm)
+    lines = differences(live, other.records)
+    assert lines and lines[0].startswith("behaviour #1: t=") and "flee" in lines[0] and "(none)" in lines[0]
+
+
+def test_cli_replay_exit_status_says_whether_records_were_skipped(tmp_path):
+    entries, _ = record_session()
+    log = tmp_path / "guardian.tlog"
+    log.write_bytes(tlog_bytes(entries))
+    clean = CliRunner().invoke(main, ["replay", str(log), "--out", str(tmp_path / "out")])
+    assert clean.exit_code == 0, clean.output
+    assert "0 skipped" in clean.output and "flee" in clean.output
+    assert (tmp_path / "out/decisions.jsonl").stat().st_size > 0
+    log.write_bytes(tlog_bytes(entries)[:-5])
+    cut = CliRunner().invoke(main, ["replay", str(log)])
+    assert cut.exit_code == EXIT_SKIPPED and "truncated record" in cut.output
+
+
+def test_cli_compare_prints_differences(tmp_path):
+    entries, _ = record_session()
+    log = tmp_path / "guardian.tlog"
+    log.write_bytes(tlog_bytes(entries))
+    calm = tmp_path / "calm.toml"
+    calm.write_text("[trigger]\nenabled = ['flee']\n[trigger.thresholds]\nflee = 500\nprotean = 600\nrefuge = 700\n")
+    result = CliRunner().invoke(main, ["replay", str(log), "--compare", str(calm)])
+    assert result.exit_code == 0, result.output
+    assert "difference(s)" in result.output and "behaviour #1" in result.output
+
+
+def test_empty_log_is_reported_and_exit_status_says_so(tmp_path):
+    log = tmp_path / "empty.tlog"
+    log.write_bytes(b"")
+    result = CliRunner().invoke(main, ["replay", str(log)])
+    assert result.exit_code == EXIT_SKIPPED and "byte 0: skipped: empty log" in result.output
