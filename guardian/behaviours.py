@@ -69,16 +69,27 @@ class BehaviourPlanner:
         if behaviour is Behaviour.PROTEAN:
             return [GoTo(self._protean_subgoal(t, rover, threat, goal), escape, behaviour)]
         if behaviour is Behaviour.REFUGE:
-            hideaway = nearest(rover, refuges)
+            hideaway = self._refuge(rover, threat, refuges)
             if hideaway is not None:
                 return [GoTo(hideaway, escape, behaviour)]
-            # No hideaway known: fleeing is the closest thing to hiding.
+            # No hideaway known, or none safe to reach: fleeing is the closest thing to hiding.
         intents: list[Intent] = []
         if behaviour is Behaviour.AUTOTOMY and self.config.autotomy_allowed and not self.parcel_released:
             self.parcel_released = True
             intents.append(ReleaseParcel())
         intents.append(GoTo(self._escape_target(rover, threat, goal), escape, behaviour))
         return intents
+
+    def _refuge(self, rover: Vec2, threat: Vec2 | None, refuges: tuple[Vec2, ...]) -> Vec2 | None:
+        if self.config.refuge_choice == "nearest" or threat is None:
+            return nearest(rover, refuges)
+        cone = math.radians(self.config.protean.avoid_cone_deg)
+        safe = tuple(
+            place for place in refuges
+            if math.dist(rover, place) < math.dist(threat, place)
+            and angle_between(bearing(rover, place), bearing(rover, threat)) >= cone
+        )
+        return nearest(rover, safe)
 
     def _escape_target(self, rover: Vec2, threat: Vec2 | None, goal: Vec2 | None) -> Vec2:
         if goal is not None:

@@ -149,6 +149,10 @@ class BehaviourConfig(Frozen):
     escape_speed_factor: float = Field(2.0, gt=0)  # responses run at 2v
     protean: ProteanConfig = ProteanConfig()
     autotomy_allowed: bool = True  # may the guardian release the parcel at all
+    # "nearest": the paper's refuge (the nearest hideaway, wherever the pursuer is).
+    # "reachable": only a hideaway the rover is nearer to than the pursuer, not behind it;
+    # the paper saw refuge-seeking lead rovers towards the drone.
+    refuge_choice: Literal["nearest", "reachable"] = "nearest"
 
     @property
     def escape_speed_mps(self) -> float:

@@ -21,7 +21,16 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from guardian.config import CONFIGURATIONS, ConfigError, GuardianConfig, deep_merge, read_toml, split_sections, validate
+from guardian.config import (
+    CONFIGURATIONS,
+    GUARDIAN_SECTIONS,
+    ConfigError,
+    GuardianConfig,
+    deep_merge,
+    read_toml,
+    split_sections,
+    validate,
+)
 from guardian.core import GuardianCore
 from guardian.events import GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatPosition
 from sim.config import Frozen, WorldConfig
@@ -36,6 +45,7 @@ THREAT_ID = "drone"
 
 class CampaignSection(Frozen):
     preset: str | None = None  # a preset file, relative to the campaign file
+    guardian_preset: str | None = None  # take the guardian's sections from this preset instead (world from preset)
     seed: int = Field(2017, ge=0)
     sets: int = Field(150, ge=1, le=1_000_000)
     modes: tuple[Mode, ...] = ("persistent", "cautious")
@@ -66,10 +76,17 @@ def load_campaign(path: str | Path, sets: int | None = None) -> Campaign:
     source = str(path)
     data = read_toml(path)
     campaign = validate(CampaignSection, data.pop("campaign", {}), source, "campaign")
+    base: dict = {}
     if campaign.preset is not None:
         preset_path = Path(path).parent / campaign.preset
-        data = deep_merge(read_toml(preset_path), data)
+        base = read_toml(preset_path)
         source = f"{source} (preset {preset_path})"
+    if campaign.guardian_preset is not None:
+        guardian_path = Path(path).parent / campaign.guardian_preset
+        ours, _ = split_sections(read_toml(guardian_path), str(guardian_path), frozenset({"world"}))
+        base = {key: value for key, value in base.items() if key not in GUARDIAN_SECTIONS} | ours
+        source = f"{source} (guardian {guardian_path})"
+    data = deep_merge(base, data)
     for name in campaign.configurations:
         if name not in CONFIGURATIONS:
             raise ConfigError(source, "campaign.configurations", f"unknown configuration '{name}', expected A, B or C")

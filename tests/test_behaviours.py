@@ -68,3 +68,17 @@ def test_protean_is_seeded_and_replans_on_time():
     assert first == b.plan(Behaviour.PROTEAN, 0.0, (0, 0), (-3, 0), GOAL, REFUGES)
     assert a.plan(Behaviour.PROTEAN, 1.0, (0.5, 0), (-3, 0), GOAL, REFUGES) == first  # keeps its sub-goal
     assert a.plan(Behaviour.PROTEAN, 3.0, (0.5, 0), (-3, 0), GOAL, REFUGES) != first  # replan_s = 3
+
+
+def test_reachable_refuge_skips_hideaways_the_pursuer_is_nearer_to_or_in_front_of():
+    p = planner(refuge_choice="reachable")
+    refuges = ((3.0, 0.0), (0.0, -6.0))  # the near one lies just past the drone
+    intents = p.plan(Behaviour.REFUGE, 0.0, (0, 0), (2.0, 0.0), GOAL, refuges)
+    assert intents == [GoTo((0.0, -6.0), 1.0, Behaviour.REFUGE)]
+    assert planner().plan(Behaviour.REFUGE, 0.0, (0, 0), (2.0, 0.0), GOAL, refuges)[0].target == (3.0, 0.0)
+
+
+def test_no_reachable_refuge_means_flee():
+    p = planner(refuge_choice="reachable")
+    intents = p.plan(Behaviour.REFUGE, 0.0, (0, 0), (2.0, 0.0), GOAL, ((3.0, 0.0),))
+    assert intents == [GoTo(GOAL, 1.0, Behaviour.REFUGE)]
