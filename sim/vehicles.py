@@ -28,7 +28,8 @@ def wrap(angle: float) -> float:
 class RoverControl:
     """What the rover's autopilot is asked to do.
 
-    ``auto``: drive the mission to the delivery goal at cruise speed.
+    ``auto``: drive the mission: to ``target`` (its current waypoint) when
+    given, else straight to the delivery goal; at ``speed_mps``, else cruise speed.
     ``guided``: drive to ``target`` at ``speed_mps``. ``hold``: stop.
     """
 

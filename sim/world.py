@@ -150,7 +150,11 @@ class World:
         if state.t < rover.start_delay_s or control.mode == "hold":
             return None, 0.0
         if control.mode == "auto":
-            return state.scenario.goal, rover.cruise_speed_mps
+            # The mission's current waypoint when the autopilot says which; the delivery goal otherwise.
+            target = state.scenario.goal if control.target is None else control.target
+            if control.speed_mps is None:
+                return target, rover.cruise_speed_mps
+            return target, min(control.speed_mps, rover.max_speed_mps)
         speed = rover.cruise_speed_mps if control.speed_mps is None else control.speed_mps
         return control.target, min(speed, rover.max_speed_mps)
 
