@@ -931,7 +931,7 @@ class RoverAutopilot:
     # ================================================================ message builders
 
     def _ms(self) -> int:
-        return int(self.now * 1000.0) & 0xFFFFFFFF
+        return int(round(self.now * 1000.0)) & 0xFFFFFFFF
 
     def _heartbeat(self):
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -988,14 +988,14 @@ class RoverAutopilot:
         here = geodetic_from_ned(rover.n, rover.e, 0.0, self.home)
         cog = heading_cdeg_from_rad(rover.heading) if rover.speed > 0 else 65535
         return mavlink.MAVLink_gps_raw_int_message(
-            int(self.now * 1e6), mavlink.GPS_FIX_TYPE_3D_FIX, degE7_from_deg(here.lat_deg), degE7_from_deg(here.lon_deg),
+            int(round(self.now * 1e6)), mavlink.GPS_FIX_TYPE_3D_FIX, degE7_from_deg(here.lat_deg), degE7_from_deg(here.lon_deg),
             mm_from_m(here.alt_m), 80, 120, cm_from_m(rover.speed), cog, 14, mm_from_m(here.alt_m), 300, 500, 100, 0, 0)
 
     def _home_position(self):
         home = self.home
         return mavlink.MAVLink_home_position_message(
             degE7_from_deg(home.lat_deg), degE7_from_deg(home.lon_deg), mm_from_m(home.alt_m), 0.0, 0.0, 0.0,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.now * 1e6))
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round(self.now * 1e6)))
 
     def _mission_current(self):
         items = self.missions.items(MISSION)

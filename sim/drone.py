@@ -88,4 +88,4 @@ def obstacle_3d(rover: RoverState, threat_ned: tuple[float, float, float] | None
 
 
 def _ms(now: float) -> int:
-    return int(now * 1000.0) & 0xFFFFFFFF
+    return int(round(now * 1000.0)) & 0xFFFFFFFF

@@ -2,9 +2,9 @@
 
 Sources: ArduPilot ``Rover/mode.h`` (``Mode::Number``), ``Rover/GCS_Mavlink.cpp``
 (``handle_set_position_target_global_int`` / ``_local_ned``: which type-mask
-combinations GUIDED obeys), ``libraries/GCS_MAVLink/GCS.h``
-(``MAVLINK_SET_POS_TYPE_MASK_*``) and ``GCS_Common.cpp`` (arm/disarm magic
-values). The MAVLink bit values are those of ``POSITION_TARGET_TYPEMASK`` in
+combinations GUIDED obeys), ``Rover/defines.h`` (Rover's own
+``MAVLINK_SET_POS_TYPE_MASK_*``: horizontal bits only, a rover ignores z) and
+``GCS_Common.cpp`` (arm/disarm magic values). The MAVLink bit values are those of ``POSITION_TARGET_TYPEMASK`` in
 common.xml.
 """
 
@@ -45,16 +45,17 @@ FORCE_SET = 1 << 9
 YAW_IGNORE = 1 << 10
 YAW_RATE_IGNORE = 1 << 11
 
-# ArduPilot tests these groups with a plain bitwise AND: any bit of a group set
-# means the whole group is ignored (GCS.h MAVLINK_SET_POS_TYPE_MASK_*).
-POS_IGNORE = X_IGNORE | Y_IGNORE | Z_IGNORE
-VEL_IGNORE = VX_IGNORE | VY_IGNORE | VZ_IGNORE
-ACC_IGNORE = AX_IGNORE | AY_IGNORE | AZ_IGNORE
+# Rover tests these groups with a plain bitwise AND: any bit of a group set means
+# the whole group is ignored. Rover's groups hold the horizontal bits only
+# (Rover/defines.h), so an ignored z, vz or az changes nothing for a rover.
+POS_IGNORE = X_IGNORE | Y_IGNORE
+VEL_IGNORE = VX_IGNORE | VY_IGNORE
+ACC_IGNORE = AX_IGNORE | AY_IGNORE
 
 #: Position only: velocity, acceleration, yaw and yaw rate ignored (0x0DF8).
-POSITION_ONLY = VEL_IGNORE | ACC_IGNORE | YAW_IGNORE | YAW_RATE_IGNORE
-#: Velocity only (heading and speed from the velocity vector).
-VELOCITY_ONLY = POS_IGNORE | ACC_IGNORE | YAW_IGNORE | YAW_RATE_IGNORE
+POSITION_ONLY = VX_IGNORE | VY_IGNORE | VZ_IGNORE | AX_IGNORE | AY_IGNORE | AZ_IGNORE | YAW_IGNORE | YAW_RATE_IGNORE
+#: Velocity only (heading and speed from the velocity vector) (0x0DC7).
+VELOCITY_ONLY = X_IGNORE | Y_IGNORE | Z_IGNORE | AX_IGNORE | AY_IGNORE | AZ_IGNORE | YAW_IGNORE | YAW_RATE_IGNORE
 
 GuidedTarget = Literal["position", "velocity", "velocity+yaw_rate", "velocity+yaw", "yaw", "yaw_rate", "none"]
 
