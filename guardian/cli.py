@@ -46,7 +46,7 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     click.echo(f"wrote {out / 'encounters.csv'} and {out / 'summary.json'}")
 
 
-@main.command()
+@main.command(name="sim")
 @click.option("--listen", "listen", multiple=True, metavar="URL",
               help="Where to serve, pymavlink style: tcpin:HOST:PORT (tcp: too), udpin:HOST:PORT, udpout:HOST:PORT. "
                    "Repeatable. [default: tcpin:127.0.0.1:5760 and udpout:127.0.0.1:14550, like ArduPilot SITL]")
@@ -83,7 +83,7 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
 @click.option("--fault-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the link faults.")
 @click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
               help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
-def sim(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, home, drone_position,
+def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, home, drone_position,
         remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt, fault_seed,
         fault_direction) -> None:
     """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and a drone (system 2)."""

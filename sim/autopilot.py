@@ -5,8 +5,8 @@ message (a pymavlink message object, or a :class:`sim.link.LinkError` for what
 could not be decoded) and returns the messages to send; ``advance_to(now)``
 moves simulated time on: it steps the world every ``dt`` and emits the
 telemetry streams that fall due. Time is always an argument; nothing here
-reads a clock or touches a socket. The endpoint (``sim/endpoint.py``) is the
-only I/O.
+reads a clock or does any I/O. The endpoint (``sim/endpoint.py``) is the
+only shell around it.
 
 What it emulates (ArduPilot Rover 4.x, from ``Rover/GCS_Mavlink.cpp``,
 ``Rover/mode*.cpp`` and ``libraries/GCS_MAVLink/GCS_Common.cpp``):
@@ -722,14 +722,21 @@ class RoverAutopilot:
         else:  # yaw / yaw-rate / velocity+yaw(-rate): turning on the spot or in arcs is beyond the kinematic model
             self.counters.ignored_target += 1
 
-    def _on_position_target_global(self, msg, channel) -> list[Out]:
+    def _target_kind(self, msg, frames) -> str | None:
+        """Rover's gate for SET_POSITION_TARGET_*: GUIDED only, supported frames only, obeyed type masks only."""
         if self.mode != RoverMode.GUIDED:
             self.counters.ignored_not_guided += 1
-            return []
-        if msg.coordinate_frame not in GLOBAL_FRAMES:
-            self.counters.ignored_target += 1
-            return []
+            return None
         kind = ardupilot.guided_target_kind(msg.type_mask)
+        if msg.coordinate_frame not in frames or kind == "none":
+            self.counters.ignored_target += 1
+            return None
+        return kind
+
+    def _on_position_target_global(self, msg, channel) -> list[Out]:
+        kind = self._target_kind(msg, GLOBAL_FRAMES)
+        if kind is None:
+            return []
         position = None
         if kind == "position":
             lat, lon = deg_from_degE7(msg.lat_int), deg_from_degE7(msg.lon_int)
@@ -737,9 +744,6 @@ class RoverAutopilot:
                 self.counters.bad_fields += 1
                 return []
             position = self.local(lat, lon)
-        elif kind == "none":
-            self.counters.ignored_target += 1
-            return []
         if not (math.isfinite(msg.vx) and math.isfinite(msg.vy)):
             self.counters.bad_fields += 1
             return []
@@ -747,15 +751,8 @@ class RoverAutopilot:
         return []
 
     def _on_position_target_local(self, msg, channel) -> list[Out]:
-        if self.mode != RoverMode.GUIDED:
-            self.counters.ignored_not_guided += 1
-            return []
-        if msg.coordinate_frame not in _LOCAL_FRAMES:
-            self.counters.ignored_target += 1
-            return []
-        kind = ardupilot.guided_target_kind(msg.type_mask)
-        if kind == "none":
-            self.counters.ignored_target += 1
+        kind = self._target_kind(msg, _LOCAL_FRAMES)
+        if kind is None:
             return []
         values = (msg.x, msg.y) if kind == "position" else (msg.vx, msg.vy)
         if not all(math.isfinite(v) for v in values):

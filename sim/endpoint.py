@@ -311,5 +311,10 @@ class _UdpIn(asyncio.DatagramProtocol):
             self.endpoint._close_channel(channel)
 
 
+def run(endpoint: SimEndpoint) -> dict | None:
+    """Serve in a fresh event loop until stopped; the encounter's outcome if it ended."""
+    return asyncio.run(endpoint.serve())
+
+
 def realtime_factor(stats: EndpointStats) -> float:
     return stats.sim_s / stats.wall_s if stats.wall_s > 0 else math.inf

@@ -15,10 +15,9 @@ The world's parameters come from a preset's ``[world]`` tables (e.g.
 
 from __future__ import annotations
 
-import asyncio
 import json
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,7 @@ from guardian.config import ConfigError, load_config, read_toml, validate
 from guardian.mavlink.units import Geodetic, valid_lat_lon
 from sim.autopilot import SITL_HOME, RoverAutopilot, SimOptions
 from sim.config import Frozen, WorldConfig
-from sim.endpoint import SimEndpoint, realtime_factor
+from sim.endpoint import SimEndpoint, realtime_factor, run as run_endpoint
 from sim.faults import FaultConfig
 from sim.link import EndpointSpec, parse_endpoint, signing_key
 from sim.scenarios import WORLD_KEY, Scenario, encounter_seed, generate
@@ -108,7 +107,7 @@ def build(run: SimRun) -> tuple[RoverAutopilot, SimEndpoint]:
     else:
         scenario = generate(run.seed, run.set_index, world_config)
     rng = np.random.default_rng(encounter_seed(run.seed, scenario.index, WORLD_KEY))
-    options = SimOptions(**{**run.options.__dict__, "home": run.home, "autostart": run.autostart})
+    options = replace(run.options, home=run.home, autostart=run.autostart)
     autopilot = RoverAutopilot(World(world_config), scenario, rng, options)
     key = signing_key(run.signing_key) if run.signing_key else None
     endpoint = SimEndpoint(autopilot, specs, run.speed, key, run.faults, run.fault_seed, run.fault_direction, run.once)
@@ -118,7 +117,7 @@ def build(run: SimRun) -> tuple[RoverAutopilot, SimEndpoint]:
 def serve(run: SimRun, out=sys.stdout, log=sys.stderr) -> dict | None:
     autopilot, endpoint = build(run)
     endpoint.log = log
-    outcome = asyncio.run(endpoint.serve())
+    outcome = run_endpoint(endpoint)
     stats = endpoint.stats
     print(f"guardian sim: {stats.sim_s:.1f} s simulated in {stats.wall_s:.1f} s wall "
           f"({realtime_factor(stats):.1f}x), {stats.sent} messages sent, {stats.received} received",
