@@ -132,6 +132,9 @@ class GuardianService:
         if kind == "COMMAND_ACK":
             self.commander.on_ack(message, now)
             return
+        if kind == "STATUSTEXT":
+            self._autopilot_text(message, now)
+            return
         for name, download in self.downloads.items():
             was_active = download.active
             self._send(download.on_message(message, now))
@@ -145,6 +148,15 @@ class GuardianService:
             self._mission_loaded(name, now)
         elif download.failed:
             self._notice(f"{name} download failed: {download.failed}", now, "warning")
+
+    def _autopilot_text(self, message, now: float) -> None:
+        text = message.text if isinstance(message.text, str) else message.text.decode(errors="replace")
+        self.records.append({"kind": "autopilot_status", "link_t": now, "t": self.decoder.autopilot_t,
+                             "severity": message.severity, "text": text})
+        if "signing" in text.lower() and "reject" in text.lower():
+            # Someone is sending the autopilot commands it will not trust: worth a ground station's attention.
+            self.counters["autopilot_signing_rejections"] += 1
+            self._notice(f"autopilot refused unsigned commands: {text}", now, "critical")
 
     # ------------------------------------------------------------ deciding
 

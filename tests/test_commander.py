@@ -32,18 +32,18 @@ def sent(c):
     return out
 
 
-def test_flee_sets_guided_then_speed_then_target_each_after_the_last_ack():
+def test_flee_sets_guided_then_target_then_speed_after_the_mode_ack():
     c = commander()
     c.apply([FLEE], 10.0, 0.0)
     assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0, 0)]  # nothing else until GUIDED is acknowledged
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
-    assert sent(c) == [(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1.0, 0)]
-    c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED), 0.2)
     place = geodetic_from_ned(3.0, 4.0, 0.0, HOME)
-    assert sent(c) == [("SET_POSITION_TARGET_GLOBAL_INT", POSITION_ONLY, round(place.lat_deg * 1e7), round(place.lon_deg * 1e7))]
+    assert sent(c) == [("SET_POSITION_TARGET_GLOBAL_INT", POSITION_ONLY, round(place.lat_deg * 1e7), round(place.lon_deg * 1e7)),
+                       (mavlink.MAV_CMD_DO_CHANGE_SPEED, 1.0, 0)]
+    c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED), 0.2)
     assert c.saved_mode == RoverMode.AUTO and c.owned_mode == RoverMode.GUIDED
     assert [(r.command, r.ack) for r in c.records] == [
-        ("DO_SET_MODE GUIDED", "ACCEPTED"), ("DO_CHANGE_SPEED 1", "ACCEPTED"), ("SET_POSITION_TARGET 3.00,4.00", None)]
+        ("DO_SET_MODE GUIDED", "ACCEPTED"), ("SET_POSITION_TARGET 3.00,4.00", None), ("DO_CHANGE_SPEED 1", "ACCEPTED")]
 
 
 def guided(c):
@@ -90,8 +90,8 @@ def test_unanswered_command_is_resent_with_rising_confirmation_then_times_out_an
     sends = sent(c)
     assert sends[:3] == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0, k) for k in range(3)]
     assert sends[3] == (mavlink.MAV_CMD_DO_SET_MODE, 4.0, 0)  # fallback: HOLD, and no speed or target
-    assert [(r.command, r.ack, r.attempts) for r in c.records[:2]] == [("DO_SET_MODE GUIDED", "TIMEOUT", 3),
-                                                                         ("DO_CHANGE_SPEED 1", None, 0)]
+    assert [(r.command, r.ack, r.attempts) for r in c.records[:3]] == [
+        ("DO_SET_MODE GUIDED", "TIMEOUT", 3), ("SET_POSITION_TARGET 3.00,4.00", None, 0), ("DO_CHANGE_SPEED 1", None, 0)]
     assert any("TIMEOUT" in n for n in c.notices)
 
 
@@ -121,10 +121,9 @@ def test_hold_and_parcel_release():
     assert gripper == [(mavlink.MAV_CMD_DO_GRIPPER, 0.0, 0)]  # param2 = GRIPPER_ACTION_RELEASE
 
 
-def test_no_home_means_no_target_and_a_notice():
+def test_no_home_means_no_target_no_speed_and_a_notice():
     c = RoverCommander(CommandingConfig(), to_global=lambda ne: None)
     c.apply([FLEE], 10.0, 0.0)
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
-    c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED), 0.2)
-    assert "SET_POSITION_TARGET_GLOBAL_INT" not in [m.get_type() for m in c.take_outgoing()]
+    assert [m.get_type() for m in c.take_outgoing()] == ["COMMAND_LONG"]  # the mode change only
     assert any("no home position" in n for n in c.notices)

@@ -34,8 +34,8 @@ def test_threat_triggers_guided_speed_and_target_with_a_statustext(pilot):
     assert pilot.service.core.behaviour is Behaviour.FLEE
     after_mode = pilot.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_SET_MODE, 0, 0, 0, 1, 191))
     assert commands(after_mode) == [(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1.0)]
-    after_speed = pilot.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0, 1, 191))
-    (target,) = [m for m in after_speed if m.get_type() == "SET_POSITION_TARGET_GLOBAL_INT"]
+    (target,) = [m for m in after_mode if m.get_type() == "SET_POSITION_TARGET_GLOBAL_INT"]
+    pilot.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0, 1, 191))
     goal = geodetic_from_ned(GOAL[0], GOAL[1], 0.0, HOME)
     assert (target.lat_int, target.lon_int) == (degE7_from_deg(goal.lat_deg), degE7_from_deg(goal.lon_deg))
     records = pilot.service.take_records()

@@ -1,9 +1,9 @@
 """Intents to ArduPilot Rover commands, sans-I/O: ordered, acknowledged, retried, and polite.
 
-- flee / protean / refuge (GoTo): DO_SET_MODE GUIDED, then DO_CHANGE_SPEED
-  (entering GUIDED resets the speed, so the order matters), then
-  SET_POSITION_TARGET_GLOBAL_INT with the position-only type mask; later
-  GoTos send only what changed (a new target, a new speed).
+- flee / protean / refuge (GoTo): DO_SET_MODE GUIDED, then
+  SET_POSITION_TARGET_GLOBAL_INT with the position-only type mask, then
+  DO_CHANGE_SPEED (entering GUIDED resets the speed, and Rover takes a speed
+  only once GUIDED has a destination); later GoTos send only what changed.
 - thanatosis (Hold): DO_SET_MODE HOLD. autotomy (ReleaseParcel): DO_GRIPPER release.
 - the task (ResumeTask): DO_SET_MODE back to the mode taken over from, but only
   while the guardian still owns the mode; if a person changed it meanwhile the
@@ -124,16 +124,18 @@ class RoverCommander:
             self._take_over()
             self._queue(self._set_mode(RoverMode.GUIDED), core_t, now)
             self.speed_set = self.target_set = None  # ArduPilot resets the speed on entering GUIDED
-        if intent.speed_mps != self.speed_set:
-            self._queue(self._change_speed(intent.speed_mps), core_t, now)
-            self.speed_set = intent.speed_mps
+        # Target first: Rover's GUIDED has no speed control until it has a destination (its Stop
+        # submode refuses DO_CHANGE_SPEED), so the speed follows the target.
         if intent.target != self.target_set:
             step = self._position_target(intent.target)
             if step is None:
                 self.notices.append("no home position yet: cannot send a GUIDED target")
-            else:
-                self._queue(step, core_t, now)
-                self.target_set = intent.target
+                return
+            self._queue(step, core_t, now)
+            self.target_set = intent.target
+        if intent.speed_mps != self.speed_set:
+            self._queue(self._change_speed(intent.speed_mps), core_t, now)
+            self.speed_set = intent.speed_mps
 
     def _take_over(self) -> None:
         if self.saved_mode is None and self.autopilot_mode is not None:
