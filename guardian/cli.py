@@ -100,6 +100,52 @@ def _load_guardian_config(config_path: Path | None, configuration: str | None):
         raise click.ClickException(str(error)) from None
 
 
+@main.command()
+@click.option("--seed", type=click.IntRange(min=0), default=2017, show_default=True, help="Campaign seed of the initial set.")
+@click.option("--set", "set_index", type=click.IntRange(min=0), default=7, show_default=True,
+              help="Which initial set of that seed.")
+@click.option("--mode", type=click.Choice(["persistent", "cautious"]), default="persistent", show_default=True)
+@click.option("--config", "config", default="A", show_default=True, metavar="A|B|C|FILE",
+              help="The paper's configuration A, B or C of config/paper-2017.toml, or a preset file.")
+@click.option("--speed", type=click.FloatRange(min=0.1, max=100), default=10.0, show_default=True,
+              help="Simulated seconds per wall second.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/demo"), show_default=True,
+              help="Where the logs go.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the summary as JSON here.")
+def demo(seed: int, set_index: int, mode: str, config: str, speed: float, out: Path, json_path: Path | None) -> None:
+    """One encounter end to end: the simulator and the guardian daemon as two processes on loopback."""
+    from guardian.demo import DemoError, DemoPlan, format_summary, run_demo
+
+    plan = DemoPlan(seed=seed, set_index=set_index, mode=mode, speed=speed, out=out)
+    if config not in ("A", "B", "C"):
+        plan.preset, plan.configuration = Path(config).resolve(), None
+        _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
+    else:
+        plan.configuration = config
+    click.echo(f"starting the simulator and the guardian (seed {seed}, set {set_index}, {mode} drone, x{speed:g})...")
+    try:
+        summary = run_demo(plan)
+    except DemoError as error:
+        raise click.ClickException(f"demo failed: {error} (see {out}/sim.log and {out}/guardian.log)") from None
+    click.echo(format_summary(summary))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(summary, indent=2) + "\n")
+        click.echo(f"summary: {json_path}")
+    records = [r for r in _decision_records(Path(summary["decision_log"]))]
+    if records:
+        from guardian.plots import plot_encounter
+
+        click.echo(f"plot:      {plot_encounter(records, out / 'encounter.png')}")
+
+
+def _decision_records(path: Path) -> list[dict]:
+    from guardian.logs.decisions import read_decisions
+
+    return read_decisions(path)[0] if path.exists() else []
+
+
 EXIT_SKIPPED = 3  # replay finished, but some log records were skipped
 
 
@@ -214,6 +260,8 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
               help="A preset whose [world] tables set the world (e.g. config/paper-2017.toml).")
 @click.option("--autostart", is_flag=True, help="Arm and set AUTO at t = 0, as in the paper.")
 @click.option("--once", is_flag=True, help="Exit when the encounter ends; print its outcome as one JSON line.")
+@click.option("--linger", "linger_s", type=click.FloatRange(0, 60), default=0.2, show_default=True,
+              help="With --once: wall seconds to keep serving after the outcome (clients winding down).")
 @click.option("--home", default="-35.363261,149.165230,584", show_default=True, metavar="LAT,LON[,ALT]",
               help="Home (the local origin): degrees, metres AMSL.")
 @click.option("--drone-position/--no-drone-position", default=True, show_default=True,
@@ -233,7 +281,7 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 @click.option("--fault-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the link faults.")
 @click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
               help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
-def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, home, drone_position,
+def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, linger_s, home, drone_position,
         remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt, fault_seed,
         fault_direction) -> None:
     """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and a drone (system 2)."""
@@ -244,7 +292,7 @@ def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, aut
     try:
         run = SimRun(
             listen=tuple(listen) or DEFAULT_LISTEN, scenario_path=scenario_path, seed=seed, set_index=set_index,
-            mode=mode, speed=speed, preset=preset, autostart=autostart, once=once, home=parse_home(home),
+            mode=mode, speed=speed, preset=preset, autostart=autostart, once=once, linger_s=linger_s, home=parse_home(home),
             signing_key=signing_key,
             faults=FaultConfig(loss=loss, latency_s=latency_ms / 1000, jitter_s=jitter_ms / 1000, duplicate=duplicate,
                                reorder=reorder, corrupt=corrupt),

@@ -13,20 +13,25 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from guardian.logs.decisions import read_decisions
+from guardian.replay import behaviour_changes
 
 ROOT = Path(__file__).resolve().parents[1]
 OPERATOR_SYSTEM = 255
 READY_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 10.0
+SIM_LINGER_S = 5.0  # the sim keeps serving this long after the encounter ends
+WIND_DOWN_S = 0.5  # then the guardian is stopped, with the sim still there to answer
 
 
 class DemoError(RuntimeError):
@@ -36,7 +41,7 @@ class DemoError(RuntimeError):
 @dataclass
 class DemoPlan:
     seed: int = 2017
-    set_index: int = 0
+    set_index: int = 7
     mode: str = "persistent"
     preset: Path = ROOT / "config" / "paper-2017.toml"
     configuration: str | None = "A"
@@ -135,9 +140,11 @@ def run_demo(plan: DemoPlan) -> dict:
         sim = processes.start(
             ["sim", "--listen", f"udpin:127.0.0.1:{guardian_port}", "--listen", f"udpin:127.0.0.1:{operator_port}",
              "--seed", str(plan.seed), "--set", str(plan.set_index), "--mode", plan.mode, "--speed", str(plan.speed),
-             "--preset", str(plan.preset), "--once"],
+             "--config", str(plan.preset), "--once", "--linger", str(SIM_LINGER_S)],
             stdout=subprocess.PIPE, stderr=sim_log, text=True,
         )
+        outcome_line: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=lambda: [outcome_line.put(line) for line in sim.stdout], daemon=True).start()
         run_args = ["run", "--connect", f"udpout:127.0.0.1:{guardian_port}", "--config", str(plan.preset),
                     "--log-dir", str(plan.out)]
         if plan.configuration:
@@ -147,10 +154,11 @@ def run_demo(plan: DemoPlan) -> dict:
         wait_for(lambda: mission_loaded(decisions), READY_TIMEOUT_S, "guardian downloading the mission", [sim, daemon])
         start_delivery(operator_port)
         try:
-            out, _ = sim.communicate(timeout=plan.time_limit_s)
-        except subprocess.TimeoutExpired:
+            outcome = json.loads(outcome_line.get(timeout=plan.time_limit_s))
+        except queue.Empty:
             raise DemoError(f"the encounter did not end within {plan.time_limit_s:.0f} s of wall time") from None
-        outcome = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
+        # The sim lingers: let the guardian see the rover parked, then stop it while the sim still answers.
+        time.sleep(WIND_DOWN_S)
         daemon.send_signal(signal.SIGTERM)
         daemon.wait(STOP_TIMEOUT_S)
     finally:
@@ -161,27 +169,30 @@ def run_demo(plan: DemoPlan) -> dict:
 
 
 def summarise(outcome: dict, plan: DemoPlan, daemon_status: int | None) -> dict:
+    """The run in the encounter's own time (seconds since the delivery started, as the campaign counts)."""
     records, _ = read_decisions(plan.out / "decisions.jsonl")
+    start = outcome.get("started_at_s") or 0.0
+    end_t = outcome.get("t_s")
+
+    def since_start(t: float | None) -> float | None:
+        return None if t is None else round(t - start, 3)
+
+    # The sim keeps serving a moment after the end; what the guardian did then is not the encounter.
+    if end_t is not None:
+        records = [r for r in records if r.get("t") is None or r["t"] - start <= end_t + 1e-6]
     behaviours: list[dict] = []
-    current = None
-    end_t = outcome.get("end_time_s") or outcome.get("t")
-    for record in records:
-        if record.get("kind") != "decision":
-            continue
-        if record["behaviour"] != (current["name"] if current else "goal"):
-            if current is not None:
-                current["end_s"] = record["t"]
-            current = None if record["behaviour"] in ("goal", "done") else {"name": record["behaviour"],
-                                                                            "start_s": record["t"], "end_s": None}
-            if current is not None:
-                behaviours.append(current)
-    if current is not None:
-        current["end_s"] = end_t
+    for t, behaviour in behaviour_changes(records):
+        if behaviours and behaviours[-1]["end_s"] is None:
+            behaviours[-1]["end_s"] = since_start(t)
+        if behaviour not in ("goal", "done"):
+            behaviours.append({"name": behaviour, "start_s": since_start(t), "end_s": None})
+    if behaviours and behaviours[-1]["end_s"] is None:
+        behaviours[-1]["end_s"] = end_t
     acks = {}
     for record in records:
         if record.get("kind") == "ack":
             acks.setdefault((record["command"], record["t"]), record["ack"])
-    commands = [{"command": r["command"], "sent_s": r["t"], "ack": acks.get((r["command"], r["t"]))}
+    commands = [{"command": r["command"], "sent_s": since_start(r["t"]), "ack": acks.get((r["command"], r["t"]))}
                 for r in records if r.get("kind") == "command"]
     return {
         "outcome": outcome.get("outcome"),

@@ -59,6 +59,7 @@ class GuardianService:
                           for name, kind in MISSION_TYPES.items()}
         self.mission_total: int | None = None
         self.rally_after_mission = False
+        self.loaded: dict[str, list] = {}  # downloaded items not yet placed (no home yet)
         self.outgoing: list[bytes] = []
         self.records: list[dict] = []
         self.counters: Counter[str] = Counter()
@@ -100,7 +101,11 @@ class GuardianService:
         return packets
 
     def handle_message(self, message, now: float) -> None:
-        for item in self.decoder.decode(message):
+        had_home = self.decoder.home is not None
+        items = self.decoder.decode(message)
+        if not had_home and self.decoder.home is not None:
+            self._apply_places(now)
+        for item in items:
             if isinstance(item, OwnState):
                 self.last_own_at = now
                 self._decide(item, now)
@@ -244,14 +249,20 @@ class GuardianService:
         self.rally_after_mission = True
 
     def _mission_loaded(self, name: str, now: float) -> None:
-        download = self.downloads[name]
-        if name == "mission":
-            if self.rally_after_mission:
-                self.rally_after_mission = False
-                self._send(self.downloads["rally"].start(now))
-            self._set_goal(download.items, now)
-        else:
-            self._set_refuges(download.items, now)
+        self.loaded[name] = self.downloads[name].items
+        if name == "mission" and self.rally_after_mission:
+            self.rally_after_mission = False
+            self._send(self.downloads["rally"].start(now))
+        self._apply_places(now)
+
+    def _apply_places(self, now: float) -> None:
+        """Goal and refuges from the downloaded items; they need home to be placed, so wait for it."""
+        if self.decoder.home is None:
+            return
+        if "mission" in self.loaded:
+            self._set_goal(self.loaded.pop("mission"), now)
+        if "rally" in self.loaded:
+            self._set_refuges(self.loaded.pop("rally"), now)
 
     def _set_goal(self, items: list, now: float) -> None:
         override = self.config.daemon.goal

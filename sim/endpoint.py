@@ -23,7 +23,7 @@ from sim.faults import FaultConfig, LinkFaults
 from sim.link import Codec, EndpointSpec, Out, signing_timestamp
 
 MAX_TCP_BACKLOG = 1 << 20  # bytes queued for a TCP client that does not read; beyond it, drop
-GRACE_S = 0.2  # after --once's outcome, let the last messages leave
+GRACE_S = 0.2  # default wall time after --once's outcome, to let the last messages leave
 
 
 @dataclass
@@ -63,6 +63,7 @@ class SimEndpoint:
         fault_seed: int = 0,
         fault_direction: str = "both",
         once: bool = False,
+        linger_s: float = GRACE_S,
         log: TextIO = sys.stderr,
     ):
         self.ap = autopilot
@@ -73,6 +74,8 @@ class SimEndpoint:
         self.fault_seed = fault_seed
         self.fault_direction = fault_direction
         self.once = once
+        self.linger_s = linger_s
+        self.on_outcome: Callable[[dict], None] | None = None  # told the moment the encounter ends
         self.log = log
         self.stats = EndpointStats()
         self.listening: list[str] = []
@@ -117,6 +120,15 @@ class SimEndpoint:
             await asyncio.sleep(0)
         return self.ap.outcome
 
+    async def _linger(self) -> None:
+        ap, loop = self.ap, self._loop
+        end = loop.time() + self.linger_s
+        while loop.time() < end:
+            # Streams (heartbeats with the post-encounter HOLD) keep flowing at the sim's pace.
+            if self.speed > 0:
+                self._dispatch(ap.advance_to(self.sim_now()))
+            await asyncio.sleep(min(0.05, max(0.0, end - loop.time())))
+
     def sim_now(self) -> float:
         if self.speed <= 0:
             return self.ap.now
@@ -130,7 +142,10 @@ class SimEndpoint:
             else:
                 self._dispatch(ap.advance_to(ap.now + ap.dt))
             if self.once and ap.outcome is not None:
-                await asyncio.sleep(GRACE_S)
+                if self.on_outcome is not None:
+                    self.on_outcome(ap.outcome)
+                # Keep answering (commands, ACKs) while the clients wind down, the world stopped.
+                await self._linger()
                 self._stop.set()
                 return
             if self.speed > 0:

@@ -90,6 +90,7 @@ class SimRun:
     preset: Path | None = None
     autostart: bool = False
     once: bool = False
+    linger_s: float = 0.2  # with once: wall seconds to keep serving after the outcome
     home: Geodetic = SITL_HOME
     signing_key: str | None = None
     faults: FaultConfig = FaultConfig()
@@ -110,23 +111,31 @@ def build(run: SimRun) -> tuple[RoverAutopilot, SimEndpoint]:
     options = replace(run.options, home=run.home, autostart=run.autostart)
     autopilot = RoverAutopilot(World(world_config), scenario, rng, options)
     key = signing_key(run.signing_key) if run.signing_key else None
-    endpoint = SimEndpoint(autopilot, specs, run.speed, key, run.faults, run.fault_seed, run.fault_direction, run.once)
+    endpoint = SimEndpoint(autopilot, specs, run.speed, key, run.faults, run.fault_seed, run.fault_direction, run.once,
+                            run.linger_s)
     return autopilot, endpoint
 
 
 def serve(run: SimRun, out=sys.stdout, log=sys.stderr) -> dict | None:
     autopilot, endpoint = build(run)
     endpoint.log = log
+
+    def report(outcome: dict | None) -> None:
+        # Printed the moment the encounter ends (before --linger), so a supervisor can act on it.
+        line = dict(outcome) if outcome is not None else {"outcome": None, "reason": "stopped before the end"}
+        line["seed"], line["set"] = run.seed, autopilot.scenario.index
+        line["counters"] = autopilot.counters.as_dict()
+        print(json.dumps(line, sort_keys=True), file=out, flush=True)
+
+    if run.once:
+        endpoint.on_outcome = report
     outcome = run_endpoint(endpoint)
     stats = endpoint.stats
     print(f"guardian sim: {stats.sim_s:.1f} s simulated in {stats.wall_s:.1f} s wall "
           f"({realtime_factor(stats):.1f}x), {stats.sent} messages sent, {stats.received} received",
           file=log, flush=True)
-    if run.once:
-        line = dict(outcome) if outcome is not None else {"outcome": None, "reason": "stopped before the end"}
-        line["seed"], line["set"] = run.seed, autopilot.scenario.index
-        line["counters"] = autopilot.counters.as_dict()
-        print(json.dumps(line, sort_keys=True), file=out, flush=True)
+    if run.once and outcome is None:
+        report(None)
     return outcome
 
 
