@@ -8,6 +8,7 @@ itself) and override only what differs.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -69,11 +70,30 @@ class BatteryFactorConfig(Frozen):
     beta: float = Field(0.01, ge=0)  # beta_b = 1/100, applied to b(t) = 100 - remaining %
 
 
+class ClosingFactorConfig(Frozen):
+    """r_c, not in the paper: how soon the tracked threat could reach the rover (guardian/risk/prediction.py).
+
+    Off by default, so the paper's presets keep the paper's four factors.
+    r_c = beta * max(0, 1 - T / horizon_s), T the predicted time to capture
+    (``intercept``) or the time to closest approach when the predicted miss
+    distance is within capture_radius_m (``cpa``). Needs a velocity, so tracking.
+    """
+
+    enabled: bool = False
+    weight: float = Field(25.0, ge=0)
+    beta: float = Field(1.0, ge=0)
+    model: Literal["intercept", "cpa"] = "intercept"
+    horizon_s: float = Field(10.0, gt=0)
+    capture_radius_m: float = Field(0.5, ge=0)  # the paper's d_capture is 0.15 m; a margin for error
+    horizontal: bool = True  # judged in the north-east plane, as the paper's capture (logs)
+
+
 class RiskConfig(Frozen):
     distance: DistanceFactorConfig = DistanceFactorConfig()  # r_d
     sound: SoundFactorConfig = SoundFactorConfig()  # r_p
     approach_speed: ApproachSpeedConfig = ApproachSpeedConfig()  # r_v
     battery: BatteryFactorConfig = BatteryFactorConfig()  # r_b
+    closing: ClosingFactorConfig = ClosingFactorConfig()  # r_c, from tracks; not in the paper
     threat_timeout_s: float = Field(5.0, gt=0)  # a threat unseen this long stops counting
 
 
@@ -155,10 +175,79 @@ class BehaviourConfig(Frozen):
         return self.cruise_speed_mps * self.escape_speed_factor
 
 
+#: Assumed 1-sigma position noise per source (m); a message stating its accuracy overrides it.
+DEFAULT_MEASUREMENT_SIGMA_M: dict[str, float] = {
+    "mavlink": 1.5,  # GLOBAL_POSITION_INT of a GNSS-fused autopilot
+    "adsb": 15.0,  # ADS-B position (NACp 8-9 is better than 93 m / 30 m at 95 %)
+    "remote_id": 5.0,  # Remote ID without a stated accuracy
+    "obstacle": 0.5,  # a short-range obstacle sensor (OBSTACLE_DISTANCE_3D)
+    "sim": 0.5,  # the simulator's drone readings
+}
+
+
+class AdaptiveNoiseConfig(Frozen):
+    """Process noise scaled up while the innovations run high (guardian/tracking/motion.py)."""
+
+    fading: float = Field(0.6, ge=0, lt=1)  # weight of the past in the NIS average
+    nis_threshold: float = Field(3.0, gt=0)  # the NIS average above which sigma_a is scaled (3 dof: mean 3)
+    max_scale: float = Field(6.0, ge=1)  # sigma_a is scaled by at most this
+
+
+class ImmConfig(Frozen):
+    """The two-mode IMM alternative (a quiet and a manoeuvring constant-velocity filter)."""
+
+    manoeuvre_sigma_mps2: float = Field(3.0, gt=0)
+    stay_probability: float = Field(0.95, gt=0, lt=1)  # per update, of staying in a mode
+
+
+class TrackingConfig(Frozen):
+    """Kalman-filtered threat tracks (guardian/tracking). Off by default: the paper read exact positions."""
+
+    enabled: bool = False
+    acceleration_sigma_mps2: float = Field(0.5, gt=0)  # sigma_a: Q_discrete_white_noise var = sigma_a^2
+    manoeuvre: Literal["adaptive", "imm", "none"] = "adaptive"
+    adaptive: AdaptiveNoiseConfig = AdaptiveNoiseConfig()
+    imm: ImmConfig = ImmConfig()
+    # Per source name (ThreatPosition.source / ThreatDetection.source); keys given are merged over the defaults.
+    measurement_sigma_m: dict[str, float] = Field(default_factory=lambda: dict(DEFAULT_MEASUREMENT_SIGMA_M))
+    default_sigma_m: float = Field(1.0, gt=0)  # for a source not listed
+    initial_velocity_sigma_mps: float = Field(5.0, gt=0)  # velocity unknown at a track's first detection
+    confirm_m: int = Field(3, ge=1)  # M-of-N: a track is confirmed after M hits ...
+    confirm_n: int = Field(5, ge=1)  # ... within its first N chances
+    deletion_time_s: float = Field(5.0, gt=0)  # deleted after this long with no update
+    max_position_sigma_m: float = Field(25.0, gt=0)  # ... or when the position is this uncertain
+    gate_chi2: float = Field(16.27, gt=0)  # squared Mahalanobis gate: chi-square, 3 dof, P = 0.999
+    reinitialise_after: int = Field(3, ge=1)  # an identified track restarts after this many gate misses in a row
+    max_range_m: float = Field(10_000.0, gt=0)  # a position further from home is refused as absurd
+
+    @field_validator("measurement_sigma_m", mode="before")
+    @classmethod
+    def _merge_defaults(cls, given: Any) -> Any:
+        return {**DEFAULT_MEASUREMENT_SIGMA_M, **given} if isinstance(given, dict) else given
+
+    @field_validator("measurement_sigma_m")
+    @classmethod
+    def _positive_sigmas(cls, sigmas: dict[str, float]) -> dict[str, float]:
+        for source, sigma in sigmas.items():
+            if not (sigma > 0 and math.isfinite(sigma)):
+                raise ValueError(f"sigma of source '{source}' must be a positive finite number (got {sigma})")
+        return sigmas
+
+    @model_validator(mode="after")
+    def _m_of_n(self) -> TrackingConfig:
+        if self.confirm_m > self.confirm_n:
+            raise ValueError(f"confirm_m ({self.confirm_m}) must not exceed confirm_n ({self.confirm_n})")
+        return self
+
+    def sigma_for(self, source: str) -> float:
+        return self.measurement_sigma_m.get(source, self.default_sigma_m)
+
+
 class GuardianConfig(Frozen):
     risk: RiskConfig = RiskConfig()
     trigger: TriggerConfig = TriggerConfig()
     behaviours: BehaviourConfig = BehaviourConfig()
+    tracking: TrackingConfig = TrackingConfig()
 
     def with_configuration(self, name: str) -> GuardianConfig:
         """This configuration with the trigger restricted to the paper's configuration A, B or C."""

@@ -22,13 +22,16 @@ from guardian.events import (
     OwnState,
     Refuges,
     ReleaseParcel,
+    ThreatDetection,
     ThreatPosition,
     Tick,
     Vec2,
     Vec3,
 )
-from guardian.risk import RiskAssessment, RiskModel
+from guardian.risk import Kinematics, RiskAssessment, RiskModel
 from guardian.threats import LatestReadings
+from guardian.tracking import Tracker
+from guardian.tracking.measurements import detection_position
 from guardian.trigger import DONE, END, State, Trigger
 
 #: Positions further than this from home are not a rover's or a nearby threat's (a corrupt value).
@@ -45,7 +48,8 @@ class GuardianCore:
         self.risk = RiskModel(config.risk, start_t)
         self.trigger = Trigger(config.trigger)
         self.planner = BehaviourPlanner(config.behaviours, rng)
-        self.threats = LatestReadings()
+        # Where the threats are: Kalman-filtered tracks, or (the paper's perfect sensing) the latest readings.
+        self.threats: Tracker | LatestReadings = Tracker(config.tracking) if config.tracking.enabled else LatestReadings()
         self.own: OwnState | None = None
         self.goal: Vec2 | None = None
         self.refuges: tuple[Vec2, ...] = ()
@@ -75,6 +79,17 @@ class GuardianCore:
                 return []
             self.threats.update(event)
             return []
+        if isinstance(event, ThreatDetection):
+            if not isinstance(self.threats, Tracker):
+                self.rejected["detection_without_tracking"] += 1  # anonymous: nothing to associate it with
+            elif self.own is None:
+                self.rejected["detection_before_own_state"] += 1  # relative to a rover not yet located
+            elif not plausible(event.offset):
+                self.rejected["detection_not_finite_or_out_of_range"] += 1
+            else:
+                position = detection_position(event, self.own.position, self.own.heading_rad)
+                self.threats.detect(event.t, position, event.source, event.sigma_m)
+            return []
         if isinstance(event, MissionGoal):
             self.goal = event.position
             return []
@@ -96,8 +111,11 @@ class GuardianCore:
         self.threats.forget(self.risk.forget_stale(now))
         own = self.own.position
         positions = self.threats.positions(now)
+        velocities = self.threats.velocities(now)
         for threat_id, position in positions.items():
-            self.risk.observe_threat(threat_id, now, _distance(own, position))
+            velocity = velocities.get(threat_id)
+            motion = None if velocity is None else Kinematics(own, self.own.velocity, position, velocity)
+            self.risk.observe_threat(threat_id, now, _distance(own, position), motion)
         self.assessment = self.risk.assess(now)
         behaviour = self.trigger.update(now, self.assessment.total)
         threat = positions.get(self.assessment.threat_id) if self.assessment.threat_id else None

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Literal
 
 Vec3 = tuple[float, float, float]
 Vec2 = tuple[float, float]
@@ -45,12 +46,42 @@ class OwnState:
 
 @dataclass(frozen=True, slots=True)
 class ThreatPosition:
-    """A located threat with a known identity (system id, ICAO address, Remote ID)."""
+    """A located threat with a known identity (system id, ICAO address, Remote ID).
+
+    ``source`` picks the measurement noise the tracker assumes; a message that
+    states its own accuracy overrides it with ``sigma_m`` (horizontal) and
+    ``vertical_sigma_m`` (1-sigma, metres). ``velocity`` (NED m/s), when the
+    source reports one, seeds a new track. Builders from MAVLink messages:
+    guardian/tracking/measurements.py.
+    """
 
     t: float
     threat_id: str
     position: Vec3
     source: str = "truth"
+    velocity: Vec3 | None = None
+    sigma_m: float | None = None
+    vertical_sigma_m: float | None = None
+
+
+DetectionFrame = Literal["body_frd", "local_offset_ned", "local_ned"]
+
+
+@dataclass(frozen=True, slots=True)
+class ThreatDetection:
+    """Something detected with no identity (OBSTACLE_DISTANCE_3D); the tracker associates it.
+
+    ``offset`` is in ``frame``: ``body_frd`` forward-right-down from the rover,
+    ``local_offset_ned`` north-east-down from the rover, ``local_ned`` the local
+    frame itself. The core places it with its latest own state.
+    """
+
+    t: float
+    offset: Vec3
+    frame: DetectionFrame = "body_frd"
+    source: str = "obstacle"
+    sensor_id: int | None = None  # the sensor's own obstacle id, for logs only
+    sigma_m: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,7 +107,7 @@ class Tick:
     t: float
 
 
-Event = OwnState | ThreatPosition | MissionGoal | Refuges | Tick
+Event = OwnState | ThreatPosition | ThreatDetection | MissionGoal | Refuges | Tick
 
 
 # --------------------------------------------------------------- intents out

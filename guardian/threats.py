@@ -1,8 +1,8 @@
 """Where the threats are, as the risk model sees them.
 
 ``LatestReadings`` trusts each identified reading as it comes (the paper's
-perfect sensing from Gazebo). A tracker with the same three methods can stand
-in its place without the core changing.
+perfect sensing from Gazebo). guardian/tracking.Tracker, with the same
+methods, stands in its place when ``tracking.enabled``.
 """
 
 from __future__ import annotations
@@ -23,6 +23,10 @@ class LatestReadings:
 
     def positions(self, t: float) -> dict[str, Vec3]:
         return {threat_id: reading.position for threat_id, reading in self.readings.items()}
+
+    def velocities(self, t: float) -> dict[str, Vec3]:
+        """None known: a reading is a position only (guardian/tracking.Tracker estimates velocity)."""
+        return {}
 
     def forget(self, threat_ids: list[str]) -> None:
         for threat_id in threat_ids:

@@ -23,7 +23,9 @@ from pydantic import Field
 
 from guardian.config import CONFIGURATIONS, ConfigError, GuardianConfig, deep_merge, read_toml, split_sections, validate
 from guardian.core import GuardianCore
-from guardian.events import GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatPosition
+from guardian.events import (
+    GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
+)
 from sim.config import Frozen, WorldConfig
 from sim.metrics import RESPONSES, EncounterResult, tables
 from sim.scenarios import GUARDIAN_KEY, WORLD_KEY, encounter_seed, generate
@@ -105,10 +107,19 @@ def control_after(control: RoverControl, intents: list[Intent]) -> RoverControl:
 
 
 def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
-    """One telemetry cycle: the threat reading (if any), then own state, which triggers the decision."""
+    """One telemetry cycle: the readings that arrived, then own state, which triggers the decision.
+
+    An identified reading names the drone; an anonymous one arrives as an
+    offset from where the rover was when it was taken, as an obstacle sensor
+    reports it (OBSTACLE_DISTANCE_3D in MAV_FRAME_LOCAL_OFFSET_NED).
+    """
     t = observation.t
-    if observation.threat_position is not None:
-        core.handle(ThreatPosition(t, THREAT_ID, observation.threat_position, "sim"), t)
+    for reading in observation.readings:
+        if reading.identified:
+            core.handle(ThreatPosition(reading.t, THREAT_ID, reading.position, reading.source), t)
+        else:
+            offset = tuple(p - r for p, r in zip(reading.position, reading.rover))
+            core.handle(ThreatDetection(reading.t, offset, "local_offset_ned", reading.source), t)
     own = OwnState(
         t, observation.rover_position, observation.rover_velocity, observation.rover_heading_rad, observation.battery_pct
     )

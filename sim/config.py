@@ -49,10 +49,36 @@ class BatteryConfig(Frozen):
     discharge_per_s: float = Field(1.0, ge=0)  # phi (1 printed; 10 in the authors' code)
 
 
-class SensingConfig(Frozen):
-    position_sigma_m: float = Field(0.0, ge=0)  # Gaussian noise on each threat reading
+class SourceConfig(Frozen):
+    """One sensor reporting the drone. Every default is perfect sensing, as the paper's Gazebo."""
+
+    identified: bool = True  # False: anonymous detections (an obstacle sensor), to be associated
+    position_sigma_m: float = Field(0.0, ge=0)  # Gaussian noise on each reading, per axis
+    rate_hz: float | None = Field(None, gt=0)  # None: a reading every world step
     dropout: float = Field(0.0, ge=0, lt=1)  # probability a reading is lost
+    latency_s: float = Field(0.0, ge=0, le=10)  # a reading arrives this long after it was taken
+    false_alarms_per_s: float = Field(0.0, ge=0)  # anonymous only: clutter, Poisson in time
+    clutter_range_m: float = Field(30.0, gt=0)  # false alarms uniform within this box around the rover
+
+    @model_validator(mode="after")
+    def _clutter_is_anonymous(self) -> SourceConfig:
+        if self.false_alarms_per_s and self.identified:
+            raise ValueError("false alarms carry no identity: set identified = false for this source")
+        return self
+
+
+class SensingConfig(SourceConfig):
+    """The primary source (named "sim": the drone's own identified position, as the paper read it)
+    plus any further named ``sources``."""
+
     first_reading_s: Range = Range(min=0.0, max=0.0)  # no threat reading before this (logs: 2-17 s)
+    sources: dict[str, SourceConfig] = {}
+
+    @model_validator(mode="after")
+    def _primary_name_free(self) -> SensingConfig:
+        if "sim" in self.sources:
+            raise ValueError("'sim' names the primary source (the [world.sensing] keys themselves)")
+        return self
 
 
 class ScenarioConfig(Frozen):

@@ -16,7 +16,7 @@ import numpy as np
 
 from sim.config import WorldConfig
 from sim.scenarios import Scenario
-from sim.sensors import threat_reading
+from sim.sensors import PRIMARY, SensingState, SensorReading, sense
 from sim.vehicles import DroneState, RoverControl, RoverState, closest_approach, step_drone, step_rover
 
 Outcome = Literal["goal", "captured", "timeout"]
@@ -32,8 +32,9 @@ class Observation:
     rover_velocity: Vec3
     rover_heading_rad: float
     battery_pct: float
-    threat_position: Vec3 | None
+    threat_position: Vec3 | None  # the newest primary-source reading that arrived now (None: none)
     parcel_released: bool
+    readings: tuple[SensorReading, ...] = ()  # every reading that arrived now, with the time it was taken
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +49,8 @@ class WorldState:
     parcel_taken: bool = False
     min_distance_m: float = math.inf  # smallest horizontal rover-drone distance so far
     outcome: Outcome | None = None
+    sensing: SensingState = SensingState()  # sensors' sample times and readings still in flight
+    readings: tuple[SensorReading, ...] = ()  # what arrived at t
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,32 +67,49 @@ class World:
 
     def initial(self, scenario: Scenario, rng: np.random.Generator) -> tuple[WorldState, Observation]:
         drone = self.config.drone
+        rover = RoverState(scenario.rover[0], scenario.rover[1], scenario.rover_heading_rad)
+        drone_state = DroneState(scenario.drone[0], scenario.drone[1], drone.altitude_m, scenario.drone_heading_rad)
+        sensing, readings = self._sense(SensingState(), 0.0, rover, drone_state, scenario, rng)
         state = WorldState(
             t=0.0,
             scenario=scenario,
-            rover=RoverState(scenario.rover[0], scenario.rover[1], scenario.rover_heading_rad),
-            drone=DroneState(scenario.drone[0], scenario.drone[1], drone.altitude_m, scenario.drone_heading_rad),
+            rover=rover,
+            drone=drone_state,
             control=RoverControl(),
             min_distance_m=math.dist(scenario.rover, scenario.drone),
+            sensing=sensing,
+            readings=readings,
         )
-        return state, self.observe(state, rng)
+        return state, self.observe(state)
 
     def battery_pct(self, t: float) -> float:
         """Remaining charge: 100 (B_TOTAL - t phi) / B_TOTAL, i.e. (B_TOTAL - t phi) / 6 for B_TOTAL = 600 (eq. 11)."""
         battery = self.config.battery
         return max(0.0, min(100.0, 100.0 * (battery.capacity - t * battery.discharge_per_s) / battery.capacity))
 
-    def observe(self, state: WorldState, rng: np.random.Generator) -> Observation:
-        rover, drone = state.rover, state.drone
-        truth = (drone.n, drone.e, -drone.altitude)
+    def _sense(
+        self, sensing: SensingState, t: float, rover: RoverState, drone: DroneState, scenario: Scenario,
+        rng: np.random.Generator, dt: float | None = None,
+    ) -> tuple[SensingState, tuple[SensorReading, ...]]:
+        """The sensors' readings at ``t`` (sim/sensors.py)."""
+        return sense(
+            sensing, t, self.config.dt_s if dt is None else dt, (drone.n, drone.e, -drone.altitude),
+            (rover.n, rover.e, 0.0), scenario.first_reading_s, self.config.sensing, rng,
+        )
+
+    def observe(self, state: WorldState, rng: np.random.Generator | None = None) -> Observation:
+        """What the rover knows in ``state``; the sensing itself happened in initial() or step()."""
+        rover = state.rover
+        primary = [r.position for r in state.readings if r.source == PRIMARY]
         return Observation(
             t=state.t,
             rover_position=(rover.n, rover.e, 0.0),
             rover_velocity=(rover.speed * math.cos(rover.heading), rover.speed * math.sin(rover.heading), 0.0),
             rover_heading_rad=rover.heading,
             battery_pct=self.battery_pct(state.t),
-            threat_position=threat_reading(truth, state.t, state.scenario.first_reading_s, self.config.sensing, rng),
+            threat_position=primary[-1] if primary else None,
             parcel_released=not rover.has_parcel,
+            readings=state.readings,
         )
 
     def step(self, state: WorldState, control: RoverControl, rng: np.random.Generator, dt: float | None = None) -> Step:
@@ -131,6 +151,7 @@ class World:
             outcome = "goal"
         elif t >= config.time_limit_s - 1e-9:
             outcome = "timeout"
+        sensing, readings = self._sense(state.sensing, t, new_rover, new_drone, state.scenario, rng, dt)
         new_state = WorldState(
             t=t,
             scenario=state.scenario,
@@ -142,8 +163,10 @@ class World:
             parcel_taken=parcel_taken,
             min_distance_m=min(state.min_distance_m, approach),
             outcome=outcome,
+            sensing=sensing,
+            readings=readings,
         )
-        return Step(new_state, self.observe(new_state, rng), outcome in ("goal", "captured"), outcome == "timeout")
+        return Step(new_state, self.observe(new_state), outcome in ("goal", "captured"), outcome == "timeout")
 
     def _rover_goal(self, state: WorldState, control: RoverControl) -> tuple[tuple[float, float] | None, float]:
         rover = self.config.rover

@@ -2,11 +2,14 @@
 
 from guardian.risk.factors import ApproachSpeedFactor, BatteryFactor, SlopeFactor, distance_score, sound_pressure
 from guardian.risk.model import RiskAssessment, RiskModel
+from guardian.risk.prediction import ClosingFactor, Kinematics
 from guardian.risk.slope import SlopeWindow, ols_slope, printed_slope
 
 __all__ = [
     "ApproachSpeedFactor",
     "BatteryFactor",
+    "ClosingFactor",
+    "Kinematics",
     "RiskAssessment",
     "RiskModel",
     "SlopeFactor",

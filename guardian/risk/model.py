@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from guardian.config import RiskConfig
 from guardian.risk.factors import ApproachSpeedFactor, BatteryFactor, SlopeFactor, distance_score, sound_pressure
+from guardian.risk.prediction import ClosingFactor, Kinematics
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,7 +26,7 @@ class RiskAssessment:
 class ThreatFactors:
     """The environment factors of one threat."""
 
-    __slots__ = ("factors", "last_seen_t", "distance_m")
+    __slots__ = ("factors", "closing", "last_seen_t", "distance_m")
 
     def __init__(self, config: RiskConfig, start_t: float):
         factors: list[SlopeFactor | ApproachSpeedFactor] = []
@@ -36,17 +37,23 @@ class ThreatFactors:
         if config.approach_speed.enabled:
             factors.append(ApproachSpeedFactor(config.approach_speed))
         self.factors = tuple(factors)
+        self.closing = ClosingFactor(config.closing) if config.closing.enabled else None
         self.last_seen_t = start_t
         self.distance_m = float("inf")
 
-    def observe(self, t: float, distance_m: float) -> None:
+    def observe(self, t: float, distance_m: float, kinematics: Kinematics | None = None) -> None:
         self.last_seen_t = t
         self.distance_m = distance_m
         for factor in self.factors:
             factor.observe(t, distance_m)
+        if self.closing is not None:
+            self.closing.observe(t, kinematics)
 
     def weighted(self) -> dict[str, float]:
-        return {factor.name: factor.weight * factor.score() for factor in self.factors}
+        parts = {factor.name: factor.weight * factor.score() for factor in self.factors}
+        if self.closing is not None:
+            parts[self.closing.name] = self.closing.weight * self.closing.score()
+        return parts
 
 
 class RiskModel:
@@ -56,11 +63,12 @@ class RiskModel:
         self.threats: dict[str, ThreatFactors] = {}
         self.battery = BatteryFactor(config.battery) if config.battery.enabled else None
 
-    def observe_threat(self, threat_id: str, t: float, distance_m: float) -> None:
+    def observe_threat(self, threat_id: str, t: float, distance_m: float, kinematics: Kinematics | None = None) -> None:
+        """A threat's distance d(t), and its motion when a track knows it (for the closing factor)."""
         threat = self.threats.get(threat_id)
         if threat is None:
             threat = self.threats[threat_id] = ThreatFactors(self.config, self.start_t)
-        threat.observe(t, distance_m)
+        threat.observe(t, distance_m, kinematics)
 
     def observe_battery(self, remaining_pct: float) -> None:
         if self.battery is not None:

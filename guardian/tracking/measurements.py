@@ -1,0 +1,279 @@
+"""Threat sources as codec-independent events: unit, frame, sentinel and identity rules.
+
+The MAVLink codec decodes a message into plain numbers and calls one builder
+here; the builder returns a :class:`~guardian.events.ThreatPosition` (a
+source that names the threat) or a :class:`~guardian.events.ThreatDetection`
+(an anonymous detection, to be associated), or ``None`` when the message says
+the position is unknown. Field names, units and "unknown" sentinels follow
+MAVLink's common.xml and ardupilotmega.xml (as shipped in pymavlink 2.4.x,
+``dialects/v20``):
+
+- GLOBAL_POSITION_INT (33): lat/lon degE7, relative_alt mm above home, vx/vy/vz cm/s NED.
+- ADSB_VEHICLE (246): lat/lon degE7, altitude mm (ASL), heading cdeg (course over
+  ground), hor_velocity cm/s, ver_velocity cm/s up; validity in ``flags`` (ADSB_FLAGS).
+- OPEN_DRONE_ID_LOCATION (12901): lat/lon degE7 (unknown: both 0), altitudes m
+  (unknown: -1000), direction cdeg (unknown: 36100), speed_horizontal cm/s
+  (unknown: 25500), speed_vertical cm/s up (unknown: 6300), accuracies as
+  MAV_ODID_HOR_ACC / MAV_ODID_VER_ACC bounds.
+- OBSTACLE_DISTANCE_3D (11037, ardupilotmega): x/y/z m in ``frame`` (MAV_FRAME),
+  obstacle_id UINT16_MAX when unknown.
+
+Identity rules: ``mavlink:<system id>``, ``adsb:<ICAO address, 6 hex digits>``,
+``remote_id:<UAS id or MAC>``; obstacle detections carry none.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from guardian.events import ThreatDetection, ThreatPosition, Vec3
+
+# ------------------------------------------------------------------ units
+
+
+def deg_from_degE7(value: int) -> float:
+    """MAVLink's degE7 integers (lat, lon) to degrees."""
+    return value * 1e-7
+
+
+def m_from_mm(value: int) -> float:
+    return value * 1e-3
+
+
+def mps_from_cmps(value: int) -> float:
+    return value * 1e-2
+
+
+def rad_from_cdeg(value: int) -> float:
+    """Centidegrees (headings, courses) to radians."""
+    return math.radians(value * 1e-2)
+
+
+# ------------------------------------------------------------------ frames
+
+#: Metres per degree of latitude, and of longitude at the equator: ArduPilot's
+#: LATLON_TO_M (AP_Math/definitions.h, 0.011131884502145034 m per 1e-7 degree),
+#: so guardian's local frame matches the autopilot's own to the centimetre.
+M_PER_DEG = 0.011131884502145034 * 1e7
+
+
+@dataclass(frozen=True, slots=True)
+class Home:
+    """The local frame's origin: home position, altitude above mean sea level."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+
+
+def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_m: float | None, home: Home) -> Vec3:
+    """Latitude, longitude and altitude (same datum as ``home.alt_m``) to local NED metres.
+
+    The flat-earth (equirectangular) approximation ArduPilot uses in
+    Location::get_distance_NE: north = dlat * M_PER_DEG, east = dlon *
+    M_PER_DEG * cos(mean latitude). Within 10 km of home its error is below
+    about 1 m (the earth's curvature drops 7.8 m at 10 km, mostly vertical,
+    which a rover's threats never reach). ``alt_m`` None: down = 0 (unknown
+    height is put at the rover's level, the closer and so more cautious guess).
+    """
+    if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+        raise ValueError(f"not a latitude/longitude: {lat_deg}, {lon_deg}")
+    dlon = (lon_deg - home.lon_deg + 180.0) % 360.0 - 180.0  # across the antimeridian
+    north = (lat_deg - home.lat_deg) * M_PER_DEG
+    east = dlon * M_PER_DEG * math.cos(math.radians((lat_deg + home.lat_deg) / 2.0))
+    down = 0.0 if alt_m is None else home.alt_m - alt_m
+    return (north, east, down)
+
+
+def velocity_from_course(course_rad: float, ground_speed_mps: float, climb_mps: float = 0.0) -> Vec3:
+    """Course over ground (from north, clockwise), ground speed and climb rate (up) to an NED velocity."""
+    return (ground_speed_mps * math.cos(course_rad), ground_speed_mps * math.sin(course_rad), -climb_mps)
+
+
+#: MAV_FRAME values an obstacle position may come in, by the name ThreatDetection uses.
+#: BODY_NED (8) and BODY_OFFSET_NED (9) are deprecated synonyms of BODY_FRD (12) for positions.
+MAV_FRAMES = {1: "local_ned", 7: "local_offset_ned", 8: "body_frd", 9: "body_frd", 12: "body_frd"}
+
+
+def body_to_ned(offset_frd: Vec3, heading_rad: float) -> Vec3:
+    """A forward-right-down offset to north-east-down axes, rotating by the rover's heading.
+
+    Roll and pitch are ignored: a ground rover's are small, and the sensor
+    error dwarfs what they would correct at the ranges that matter.
+    """
+    forward, right, down = offset_frd
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return (forward * c - right * s, forward * s + right * c, down)
+
+
+def detection_position(detection: ThreatDetection, own_position: Vec3, own_heading_rad: float) -> Vec3:
+    """Where an anonymous detection is in the local frame, given the rover's pose."""
+    if detection.frame == "local_ned":
+        return detection.offset
+    offset = detection.offset if detection.frame == "local_offset_ned" else body_to_ned(detection.offset, own_heading_rad)
+    return (own_position[0] + offset[0], own_position[1] + offset[1], own_position[2] + offset[2])
+
+
+# ------------------------------------------------------------------ sentinels and identities
+
+UINT16_MAX = 0xFFFF
+ADSB_FLAGS_VALID_COORDS = 1
+ADSB_FLAGS_VALID_ALTITUDE = 2
+ADSB_FLAGS_VALID_HEADING = 4
+ADSB_FLAGS_VALID_VELOCITY = 8
+ADSB_FLAGS_VERTICAL_VELOCITY_VALID = 128
+
+ODID_ALTITUDE_UNKNOWN_M = -1000.0
+ODID_DIRECTION_UNKNOWN_CDEG = 36100
+ODID_SPEED_UNKNOWN_CMPS = 25500
+ODID_VERTICAL_SPEED_UNKNOWN_CMPS = 6300
+
+#: MAV_ODID_HOR_ACC: enum value -> accuracy bound in metres (0 = unknown).
+ODID_HORIZONTAL_ACCURACY_M = {
+    1: 18520.0, 2: 7408.0, 3: 3704.0, 4: 1852.0, 5: 926.0, 6: 555.6,
+    7: 185.2, 8: 92.6, 9: 30.0, 10: 10.0, 11: 3.0, 12: 1.0,
+}
+#: MAV_ODID_VER_ACC: enum value -> accuracy bound in metres (0 = unknown).
+ODID_VERTICAL_ACCURACY_M = {1: 150.0, 2: 45.0, 3: 25.0, 4: 10.0, 5: 3.0, 6: 1.0}
+#: The ODID bounds are read as 95 % bounds, i.e. two standard deviations (an
+#: assumption: ASTM F3411 states the bound, MAVLink does not say which quantile).
+ODID_BOUND_SIGMAS = 2.0
+#: The standard deviation given to an axis nothing is known about; large enough
+#: that the filter takes nothing from it.
+UNKNOWN_SIGMA_M = 1000.0
+
+
+def adsb_identity(icao_address: int) -> str:
+    return f"adsb:{icao_address & 0xFFFFFF:06x}"
+
+
+def mavlink_identity(system_id: int) -> str:
+    return f"mavlink:{system_id}"
+
+
+def remote_id_identity(id_or_mac: bytes | Sequence[int]) -> str:
+    """``remote_id:`` + the UAS id if it is printable text, else the bytes in hex (a MAC address)."""
+    raw = bytes(id_or_mac).rstrip(b"\0")
+    text = raw.decode("ascii", errors="replace")
+    shown = text if raw and text.isprintable() and "\ufffd" not in text else raw.hex()
+    return f"remote_id:{shown}"
+
+
+def odid_sigma_m(accuracy: int, bounds: dict[int, float]) -> float | None:
+    """The 1-sigma an ODID accuracy enum implies, or None when it says "unknown" (0)."""
+    bound = bounds.get(accuracy)
+    return None if bound is None else bound / ODID_BOUND_SIGMAS
+
+
+# ------------------------------------------------------------------ builders, one per message
+
+
+def from_global_position_int(
+    t: float, system_id: int, lat: int, lon: int, relative_alt: int, vx: int, vy: int, vz: int, home: Home
+) -> ThreatPosition:
+    """A MAVLink system broadcasting its position: identity is its system id.
+
+    ``relative_alt`` (mm above the sender's home) is used rather than ``alt``
+    (MSL), assuming the threat shares our home's ground level; vx/vy/vz are
+    already NED.
+    """
+    north, east, _ = geodetic_to_ned(deg_from_degE7(lat), deg_from_degE7(lon), None, home)
+    velocity = (mps_from_cmps(vx), mps_from_cmps(vy), mps_from_cmps(vz))
+    return ThreatPosition(t, mavlink_identity(system_id), (north, east, -m_from_mm(relative_alt)), "mavlink", velocity)
+
+
+def from_adsb_vehicle(
+    t: float, icao_address: int, lat: int, lon: int, altitude: int, heading: int, hor_velocity: int,
+    ver_velocity: int, flags: int, home: Home,
+) -> ThreatPosition | None:
+    """An ADS-B report: identity is the ICAO address; None without valid coordinates.
+
+    Altitude (mm ASL) counts only with ADSB_FLAGS_VALID_ALTITUDE; velocity only
+    with both VALID_HEADING and VALID_VELOCITY (ver_velocity with its own flag).
+    An unknown altitude gets UNKNOWN_SIGMA_M vertically.
+    """
+    if not flags & ADSB_FLAGS_VALID_COORDS:
+        return None
+    has_altitude = bool(flags & ADSB_FLAGS_VALID_ALTITUDE)
+    position = geodetic_to_ned(
+        deg_from_degE7(lat), deg_from_degE7(lon), m_from_mm(altitude) if has_altitude else None, home
+    )
+    velocity = None
+    if flags & ADSB_FLAGS_VALID_HEADING and flags & ADSB_FLAGS_VALID_VELOCITY:
+        climb = mps_from_cmps(ver_velocity) if flags & ADSB_FLAGS_VERTICAL_VELOCITY_VALID else 0.0
+        velocity = velocity_from_course(rad_from_cdeg(heading), mps_from_cmps(hor_velocity), climb)
+    vertical_sigma = None if has_altitude else UNKNOWN_SIGMA_M
+    return ThreatPosition(
+        t, adsb_identity(icao_address), position, "adsb", velocity, vertical_sigma_m=vertical_sigma
+    )
+
+
+def from_open_drone_id_location(
+    t: float, id_or_mac: bytes | Sequence[int], latitude: int, longitude: int, altitude_geodetic: float,
+    direction: int, speed_horizontal: int, speed_vertical: int, horizontal_accuracy: int,
+    vertical_accuracy: int, home: Home,
+) -> ThreatPosition | None:
+    """A Remote ID location: identity from id_or_mac; None when lat and lon are both 0 (unknown).
+
+    ``home.alt_m`` must be on the WGS84 datum for ``altitude_geodetic``; an
+    unknown altitude (-1000 m) puts the drone at our level with UNKNOWN_SIGMA_M
+    vertically. Direction or speed unknown (36100 cdeg, 25500 cm/s): no
+    velocity; vertical speed unknown (6300 cm/s): no climb.
+    """
+    if latitude == 0 and longitude == 0:
+        return None
+    altitude = None if altitude_geodetic <= ODID_ALTITUDE_UNKNOWN_M else altitude_geodetic
+    position = geodetic_to_ned(deg_from_degE7(latitude), deg_from_degE7(longitude), altitude, home)
+    velocity = None
+    if direction != ODID_DIRECTION_UNKNOWN_CDEG and speed_horizontal != ODID_SPEED_UNKNOWN_CMPS:
+        climb = 0.0 if speed_vertical == ODID_VERTICAL_SPEED_UNKNOWN_CMPS else mps_from_cmps(speed_vertical)
+        velocity = velocity_from_course(rad_from_cdeg(direction), mps_from_cmps(speed_horizontal), climb)
+    vertical = UNKNOWN_SIGMA_M if altitude is None else odid_sigma_m(vertical_accuracy, ODID_VERTICAL_ACCURACY_M)
+    return ThreatPosition(
+        t, remote_id_identity(id_or_mac), position, "remote_id", velocity,
+        odid_sigma_m(horizontal_accuracy, ODID_HORIZONTAL_ACCURACY_M), vertical,
+    )
+
+
+def from_obstacle_distance_3d(
+    t: float, frame: int, x: float, y: float, z: float, min_distance: float, max_distance: float,
+    obstacle_id: int = UINT16_MAX,
+) -> ThreatDetection | None:
+    """An obstacle sensor's detection: anonymous (the tracker associates it).
+
+    None for a frame guardian cannot place (only MAV_FRAMES), a non-finite
+    position, or a range outside the sensor's [min_distance, max_distance].
+    The sensor's own obstacle_id (UINT16_MAX = unknown) is kept for logs but
+    not trusted as an identity: it restarts with the sensor.
+    """
+    name = MAV_FRAMES.get(frame)
+    if name is None or not all(math.isfinite(v) for v in (x, y, z)):
+        return None
+    if name != "local_ned" and not (min_distance <= math.sqrt(x * x + y * y + z * z) <= max_distance):
+        return None
+    return ThreatDetection(t, (x, y, z), name, "obstacle", None if obstacle_id == UINT16_MAX else obstacle_id)
+
+
+__all__ = [
+    "Home",
+    "MAV_FRAMES",
+    "M_PER_DEG",
+    "adsb_identity",
+    "body_to_ned",
+    "deg_from_degE7",
+    "detection_position",
+    "from_adsb_vehicle",
+    "from_global_position_int",
+    "from_obstacle_distance_3d",
+    "from_open_drone_id_location",
+    "geodetic_to_ned",
+    "m_from_mm",
+    "mavlink_identity",
+    "mps_from_cmps",
+    "odid_sigma_m",
+    "rad_from_cdeg",
+    "remote_id_identity",
+    "velocity_from_course",
+]

@@ -1,0 +1,239 @@
+"""Constant-velocity 3D motion, and how a track copes with a manoeuvring drone.
+
+State x = [n, e, d, vn, ve, vd] (local NED, m and m/s), position measured
+directly (H = [I 0]). Between updates the target moves at constant velocity
+perturbed by white-noise acceleration of standard deviation sigma_a:
+F = [[I, dt I], [0, I]], Q = filterpy's Q_discrete_white_noise(dim=2, dt,
+var=sigma_a^2, block_size=3) (the discretised piecewise-white-noise model,
+Bar-Shalom, Li & Kirubarajan 2001, section 6.3.3).
+
+A drone does not fly at constant velocity: it turns, stops and starts. Two
+ways to cope are built, and bench/tracking.py measures both
+(``python bench/tracking.py --compare``; seeded, 5 Hz, 0.5 m sigma):
+
+- ``adaptive`` (the default): one KalmanFilter whose process noise is scaled
+  up while the normalised innovation squared (NIS, y' S^-1 y, chi-square with
+  3 degrees of freedom when the model fits) runs high, and back down to 1
+  when it fits again. The fading-memory NIS average follows the
+  "adjustable process noise" scheme of Bar-Shalom et al. section 11.2 and
+  Labbe, Kalman and Bayesian Filters in Python, ch. 14.
+- ``imm``: filterpy's IMMEstimator over a quiet and a manoeuvring
+  constant-velocity filter. Mind filterpy's convention: its docstring says
+  M[i, j] is the probability of switching from j to i, but the code computes
+  cbar = mu @ M, so M[i, j] is the probability of switching *from i to j*
+  (rows sum to 1). :func:`imm_transition` builds it that way.
+
+Why adaptive: on the benchmark it meets the accuracy targets on every
+trajectory (straight, turning, stop-and-go) at about a third of the IMM's
+cost per step, and the IMM's extra accuracy on stop-and-go does not pay for
+blowing the 25 us budget (the numbers: the report of issue 3, and the
+``--compare`` output). ``none`` keeps the plain filter, for comparison.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import IMMEstimator, KalmanFilter
+
+from guardian.config import TrackingConfig
+
+DIM = 3  # measured position axes
+LOG_2PI = math.log(2.0 * math.pi)
+H = np.hstack([np.eye(DIM), np.zeros((DIM, DIM))])
+
+
+class ConstantVelocity:
+    """F(dt) and Q(dt) of the constant-velocity model, cached: telemetry repeats a few dt values."""
+
+    def __init__(self) -> None:
+        self._f: dict[float, np.ndarray] = {}
+        self._q: dict[float, np.ndarray] = {}
+
+    def transition(self, dt: float) -> np.ndarray:
+        key = round(dt, 6)
+        f = self._f.get(key)
+        if f is None:
+            if len(self._f) > 256:
+                self._f.clear()
+            f = self._f[key] = np.eye(2 * DIM)
+            f[:DIM, DIM:] = np.eye(DIM) * dt
+        return f
+
+    def noise(self, dt: float) -> np.ndarray:
+        """Q for a unit acceleration variance; Q is linear in the variance, so callers scale it."""
+        key = round(dt, 6)
+        q = self._q.get(key)
+        if q is None:
+            if len(self._q) > 256:
+                self._q.clear()
+            q = self._q[key] = Q_discrete_white_noise(2, dt=dt, var=1.0, block_size=DIM, order_by_dim=False)
+        return q
+
+
+def inverse_3x3(s: np.ndarray) -> np.ndarray:
+    """The inverse of a 3x3 matrix by cofactors: twice as fast as np.linalg.inv at this size.
+
+    S = H P H' + R is symmetric positive definite (R > 0), so the determinant never vanishes.
+    """
+    (a, b, c), (d, e, f), (g, h, i) = s.tolist()
+    co_a, co_b, co_c = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co_a + b * co_b + c * co_c
+    return np.array([
+        [co_a, c * h - b * i, b * f - c * e],
+        [co_b, a * i - c * g, c * d - a * f],
+        [co_c, b * g - a * h, a * e - b * d],
+    ]) / det
+
+
+class PositionKalmanFilter(KalmanFilter):
+    """filterpy's KalmanFilter with the update specialised to measuring position (H = [I 0]).
+
+    The same equations as KalmanFilter.update, leaving the same attributes
+    (y, S, SI, K, x_post, P_post; ``mahalanobis`` and ``likelihood`` work as
+    in filterpy), but without its generic reshapes and deepcopy: 3-4x faster,
+    which is what keeps a predict + update inside the 25 us budget.
+    ``innovate`` computes y, S, S^-1 and the NIS y' S^-1 y alone, so the gate
+    can read it (and filterpy's ``mahalanobis``) before the update decides
+    anything; the update that follows for the same (z, R) reuses them. tests/test_tracking_filter.py
+    checks it against KalmanFilter.update.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(dim_x=2 * DIM, dim_z=DIM)
+        self.H = H
+        self.inv = inverse_3x3  # filterpy's hook for the inverse of S
+        self._innovated: tuple[np.ndarray, np.ndarray] | None = None
+
+    def innovate(self, z: np.ndarray, R: np.ndarray) -> None:
+        """y = z - H x, S = H P H' + R and S^-1 for ``z`` (shape (3,)) at the current prior."""
+        self.y = y = z.reshape(DIM, 1) - self.x[:DIM]
+        self.S = self.P[:DIM, :DIM] + R
+        self.SI = self.inv(self.S)
+        self.nis = (y.T @ self.SI @ y).item()
+        self._log_likelihood = self._likelihood = None
+        self._mahalanobis = math.sqrt(self.nis)
+        self._innovated = (z, R)
+
+    def update(self, z, R=None, H=None) -> None:
+        if H is not None or z is None:
+            self._innovated = None
+            return super().update(z, R, H)
+        R = self.R if R is None else R
+        if self._innovated is None or self._innovated[0] is not z or self._innovated[1] is not R:
+            self.innovate(np.asarray(z, dtype=float).reshape(DIM), R)
+        self._innovated = None
+        pht = self.P[:, :DIM]
+        self.K = pht @ self.SI
+        self.x = self.x + self.K @ self.y
+        # P - K S K' (= P - K H P for the optimal gain), symmetrised against rounding.
+        p = self.P - self.K @ pht.T
+        self.P = 0.5 * (p + p.T)
+        self.z = z
+        self.x_post = self.x
+        self.P_post = self.P
+
+    @property
+    def log_likelihood(self) -> float:
+        """log N(y; 0, S) in closed form (filterpy's goes through scipy.stats, ~100x slower); the IMM weighs modes by it."""
+        if self._log_likelihood is None:
+            self._log_likelihood = -0.5 * (self.nis + math.log(np.linalg.det(self.S)) + DIM * LOG_2PI)
+        return self._log_likelihood
+
+    def predict(self, u=None, B=None, F=None, Q=None) -> None:
+        """KalmanFilter.predict without control input or fading memory: x = F x, P = F P F' + Q."""
+        self._innovated = None
+        if u is not None or B is not None or self._alpha_sq != 1.0:
+            return super().predict(u, B, F, Q)
+        F = self.F if F is None else F
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + (self.Q if Q is None else Q)
+        self.x_prior = self.x
+        self.P_prior = self.P
+
+
+def new_filter(position: np.ndarray, velocity: np.ndarray, r: np.ndarray, velocity_sigma: float) -> KalmanFilter:
+    """A filter started at a first measurement: position as measured, velocity as given (or 0)."""
+    kf = PositionKalmanFilter()
+    kf.x = np.concatenate([position, velocity]).reshape(-1, 1)
+    kf.P = np.zeros((2 * DIM, 2 * DIM))
+    kf.P[:DIM, :DIM] = r
+    kf.P[DIM:, DIM:] = np.eye(DIM) * velocity_sigma**2
+    kf.R = r
+    return kf
+
+
+def imm_transition(stay: float) -> np.ndarray:
+    """Two-mode Markov matrix, rows = from (filterpy's code convention, see the module docstring)."""
+    return np.array([[stay, 1.0 - stay], [1.0 - stay, stay]])
+
+
+class TrackFilter:
+    """One track's estimator: predict(dt), update(z, R, nis), and x/P as flat arrays."""
+
+    def __init__(self, config: TrackingConfig, model: ConstantVelocity, position, velocity, r: np.ndarray):
+        self.model = model
+        self.sigma_a = config.acceleration_sigma_mps2
+        self.mode = config.manoeuvre
+        adaptive = config.adaptive
+        self.fading, self.max_scale, self.threshold = adaptive.fading, adaptive.max_scale, adaptive.nis_threshold
+        self.nis = float(DIM)  # the fading NIS average starts at its expected value
+        self.scale = 1.0
+        kf = new_filter(np.asarray(position, float), np.asarray(velocity, float), r, config.initial_velocity_sigma_mps)
+        if self.mode == "imm":
+            imm = config.imm
+            quiet = kf
+            manoeuvring = new_filter(np.asarray(position, float), np.asarray(velocity, float), r,
+                                     config.initial_velocity_sigma_mps)
+            self.sigmas = (self.sigma_a, imm.manoeuvre_sigma_mps2)
+            self.imm = IMMEstimator([quiet, manoeuvring], np.array([0.9, 0.1]), imm_transition(imm.stay_probability))
+            self.filters = (quiet, manoeuvring)
+        else:
+            self.kf = kf
+
+    @property
+    def x(self) -> np.ndarray:
+        return (self.imm.x if self.mode == "imm" else self.kf.x)[:, 0]
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.imm.P if self.mode == "imm" else self.kf.P
+
+    def distance2(self, z: np.ndarray, r: np.ndarray) -> float:
+        """Squared Mahalanobis distance of ``z`` from the current prior (the NIS if it were used)."""
+        if self.mode != "imm":
+            self.kf.innovate(z, r)
+            return self.kf.nis
+        y = z - self.x[:DIM]
+        return float(y @ inverse_3x3(self.P[:DIM, :DIM] + r) @ y)
+
+    def predict(self, dt: float) -> None:
+        f = self.model.transition(dt)
+        if self.mode == "imm":
+            q = self.model.noise(dt)
+            for kf, sigma in zip(self.filters, self.sigmas):
+                kf.F, kf.Q = f, q * sigma**2
+            self.imm.predict()
+        else:
+            self.kf.predict(F=f, Q=self.model.noise(dt) * (self.sigma_a * self.scale) ** 2)
+
+    def update(self, z: np.ndarray, r: np.ndarray, nis: float) -> None:
+        if self.mode == "imm":
+            for kf in self.filters:
+                kf.R = r
+            self.imm.update(z)
+            return
+        self.kf.update(z, R=r)
+        if self.mode == "adaptive":
+            self._adapt(nis)
+
+    def _adapt(self, nis: float) -> None:
+        """Scale sigma_a by how far the fading NIS average exceeds what a fitting model gives."""
+        self.nis = self.fading * self.nis + (1.0 - self.fading) * nis
+        excess = self.nis / self.threshold
+        self.scale = min(self.max_scale, max(1.0, excess))
+
+
+__all__ = ["ConstantVelocity", "H", "PositionKalmanFilter", "TrackFilter", "imm_transition", "inverse_3x3", "new_filter"]
