@@ -186,17 +186,21 @@ DEFAULT_MEASUREMENT_SIGMA_M: dict[str, float] = {
 
 
 class AdaptiveNoiseConfig(Frozen):
-    """Process noise scaled up while the innovations run high (guardian/tracking/motion.py)."""
+    """sigma_a scaled by the innovations: by (fading NIS average / nis_threshold), within [1, max_scale].
 
-    fading: float = Field(0.6, ge=0, lt=1)  # weight of the past in the NIS average
-    nis_threshold: float = Field(3.0, gt=0)  # the NIS average above which sigma_a is scaled (3 dof: mean 3)
-    max_scale: float = Field(6.0, ge=1)  # sigma_a is scaled by at most this
+    Defaults from bench/tracking.py's sweep (guardian/tracking/motion.py says why this scheme).
+    """
+
+    fading: float = Field(0.5, ge=0, lt=1)  # weight of the past in the NIS average
+    nis_threshold: float = Field(1.5, gt=0)  # NIS average at which the scaling starts (3 dof: mean 3)
+    max_scale: float = Field(2.5, ge=1)  # sigma_a is scaled by at most this
 
 
 class ImmConfig(Frozen):
     """The two-mode IMM alternative (a quiet and a manoeuvring constant-velocity filter)."""
 
-    manoeuvre_sigma_mps2: float = Field(3.0, gt=0)
+    quiet_sigma_mps2: float = Field(0.3, gt=0)  # sigma_a of the constant-velocity mode
+    manoeuvre_sigma_mps2: float = Field(2.0, gt=0)  # sigma_a of the manoeuvring mode
     stay_probability: float = Field(0.95, gt=0, lt=1)  # per update, of staying in a mode
 
 
@@ -204,7 +208,9 @@ class TrackingConfig(Frozen):
     """Kalman-filtered threat tracks (guardian/tracking). Off by default: the paper read exact positions."""
 
     enabled: bool = False
-    acceleration_sigma_mps2: float = Field(0.5, gt=0)  # sigma_a: Q_discrete_white_noise var = sigma_a^2
+    acceleration_sigma_mps2: float = Field(1.0, gt=0)  # sigma_a: Q_discrete_white_noise var = sigma_a^2
+    # Drones manoeuvre gently in height (2D + altitude); None: as horizontal.
+    vertical_acceleration_sigma_mps2: float | None = Field(0.1, gt=0)
     manoeuvre: Literal["adaptive", "imm", "none"] = "adaptive"
     adaptive: AdaptiveNoiseConfig = AdaptiveNoiseConfig()
     imm: ImmConfig = ImmConfig()

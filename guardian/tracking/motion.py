@@ -7,27 +7,34 @@ F = [[I, dt I], [0, I]], Q = filterpy's Q_discrete_white_noise(dim=2, dt,
 var=sigma_a^2, block_size=3) (the discretised piecewise-white-noise model,
 Bar-Shalom, Li & Kirubarajan 2001, section 6.3.3).
 
-A drone does not fly at constant velocity: it turns, stops and starts. Two
-ways to cope are built, and bench/tracking.py measures both
-(``python bench/tracking.py --compare``; seeded, 5 Hz, 0.5 m sigma):
+A drone does not fly at constant velocity: it turns, stops and starts.
+bench/tracking.py measures three ways to cope (``python bench/tracking.py
+--compare``: seeded straight, turning and stop-and-go flights, 0.5 m sigma,
+worst case over 5 seeds each):
 
-- ``adaptive`` (the default): one KalmanFilter whose process noise is scaled
-  up while the normalised innovation squared (NIS, y' S^-1 y, chi-square with
-  3 degrees of freedom when the model fits) runs high, and back down to 1
-  when it fits again. The fading-memory NIS average follows the
-  "adjustable process noise" scheme of Bar-Shalom et al. section 11.2 and
-  Labbe, Kalman and Bayesian Filters in Python, ch. 14.
+- ``adaptive`` (the default): one filter whose sigma_a is scaled by the
+  normalised innovation squared (NIS = y' S^-1 y, chi-square with 3 degrees
+  of freedom when the model fits): scale = clip(fading NIS average /
+  nis_threshold, 1, max_scale), applied from the next predict ("adjustable
+  process noise", Bar-Shalom, Li & Kirubarajan 2001, section 11.2; Labbe,
+  Kalman and Bayesian Filters in Python, ch. 14).
 - ``imm``: filterpy's IMMEstimator over a quiet and a manoeuvring
   constant-velocity filter. Mind filterpy's convention: its docstring says
   M[i, j] is the probability of switching from j to i, but the code computes
   cbar = mu @ M, so M[i, j] is the probability of switching *from i to j*
   (rows sum to 1). :func:`imm_transition` builds it that way.
+- ``none``: the plain filter at sigma_a.
 
-Why adaptive: on the benchmark it meets the accuracy targets on every
-trajectory (straight, turning, stop-and-go) at about a third of the IMM's
-cost per step, and the IMM's extra accuracy on stop-and-go does not pay for
-blowing the 25 us budget (the numbers: the report of issue 3, and the
-``--compare`` output). ``none`` keeps the plain filter, for comparison.
+Why adaptive, from the benchmark (5 Hz / 10 Hz sensing): worst-case track
+RMSE 0.534 / 0.420 m for adaptive, 0.534 / 0.437 m for the IMM, 0.608 /
+0.556 m for the plain filter, at 20 / 105 / 20 us per predict + update. The
+adaptive filter is as accurate as the IMM where it matters (manoeuvres; the
+IMM is better only in straight flight, 0.41 against 0.47 m at 5 Hz) at a
+fifth of the cost, inside the 25 us budget. A strong-tracking variant
+(inflating the prior by Zhou & Frank's fading factor) was tried and was
+worse than both. At 5 Hz no constant-velocity filter tried reaches half the
+raw RMSE (0.46 m) on the manoeuvring flights: 0.5 m noise at 5 Hz leaves too
+few readings in a manoeuvre; at 10 Hz the adaptive filter does.
 """
 
 from __future__ import annotations
@@ -50,7 +57,7 @@ class ConstantVelocity:
 
     def __init__(self) -> None:
         self._f: dict[float, np.ndarray] = {}
-        self._q: dict[float, np.ndarray] = {}
+        self._q: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def transition(self, dt: float) -> np.ndarray:
         key = round(dt, 6)
@@ -62,14 +69,21 @@ class ConstantVelocity:
             f[:DIM, DIM:] = np.eye(DIM) * dt
         return f
 
-    def noise(self, dt: float) -> np.ndarray:
-        """Q for a unit acceleration variance; Q is linear in the variance, so callers scale it."""
+    def noise(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Q for a unit acceleration variance, split into its horizontal and vertical parts.
+
+        Q is linear in the variance, so callers scale each part; the split lets
+        a drone's vertical motion, which is gentler, be modelled as such (2D + altitude).
+        """
         key = round(dt, 6)
         q = self._q.get(key)
         if q is None:
             if len(self._q) > 256:
                 self._q.clear()
-            q = self._q[key] = Q_discrete_white_noise(2, dt=dt, var=1.0, block_size=DIM, order_by_dim=False)
+            unit = Q_discrete_white_noise(2, dt=dt, var=1.0, block_size=DIM, order_by_dim=False)
+            vertical = np.zeros_like(unit)
+            vertical[2::DIM, 2::DIM] = unit[2::DIM, 2::DIM]
+            q = self._q[key] = (unit - vertical, vertical)
         return q
 
 
@@ -176,6 +190,8 @@ class TrackFilter:
     def __init__(self, config: TrackingConfig, model: ConstantVelocity, position, velocity, r: np.ndarray):
         self.model = model
         self.sigma_a = config.acceleration_sigma_mps2
+        vertical = config.vertical_acceleration_sigma_mps2
+        self.vertical_sigma_a = self.sigma_a if vertical is None else vertical
         self.mode = config.manoeuvre
         adaptive = config.adaptive
         self.fading, self.max_scale, self.threshold = adaptive.fading, adaptive.max_scale, adaptive.nis_threshold
@@ -187,7 +203,7 @@ class TrackFilter:
             quiet = kf
             manoeuvring = new_filter(np.asarray(position, float), np.asarray(velocity, float), r,
                                      config.initial_velocity_sigma_mps)
-            self.sigmas = (self.sigma_a, imm.manoeuvre_sigma_mps2)
+            self.sigmas = (imm.quiet_sigma_mps2, imm.manoeuvre_sigma_mps2)
             self.imm = IMMEstimator([quiet, manoeuvring], np.array([0.9, 0.1]), imm_transition(imm.stay_probability))
             self.filters = (quiet, manoeuvring)
         else:
@@ -211,13 +227,15 @@ class TrackFilter:
 
     def predict(self, dt: float) -> None:
         f = self.model.transition(dt)
+        horizontal, vertical = self.model.noise(dt)
         if self.mode == "imm":
-            q = self.model.noise(dt)
             for kf, sigma in zip(self.filters, self.sigmas):
-                kf.F, kf.Q = f, q * sigma**2
+                kf.F, kf.Q = f, horizontal * sigma**2 + vertical * self.vertical_sigma_a**2
             self.imm.predict()
         else:
-            self.kf.predict(F=f, Q=self.model.noise(dt) * (self.sigma_a * self.scale) ** 2)
+            scale2 = self.scale**2
+            q = horizontal * (self.sigma_a**2 * scale2) + vertical * (self.vertical_sigma_a**2 * scale2)
+            self.kf.predict(F=f, Q=q)
 
     def update(self, z: np.ndarray, r: np.ndarray, nis: float) -> None:
         if self.mode == "imm":
@@ -230,10 +248,9 @@ class TrackFilter:
             self._adapt(nis)
 
     def _adapt(self, nis: float) -> None:
-        """Scale sigma_a by how far the fading NIS average exceeds what a fitting model gives."""
+        """Scale sigma_a for the next predict by the fading NIS average over its threshold, within [1, max_scale]."""
         self.nis = self.fading * self.nis + (1.0 - self.fading) * nis
-        excess = self.nis / self.threshold
-        self.scale = min(self.max_scale, max(1.0, excess))
+        self.scale = min(self.max_scale, max(1.0, self.nis / self.threshold))
 
 
 __all__ = ["ConstantVelocity", "H", "PositionKalmanFilter", "TrackFilter", "imm_transition", "inverse_3x3", "new_filter"]
