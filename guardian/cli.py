@@ -28,23 +28,34 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
-    from sim.campaign import default_workers, load_campaign, run_campaign, specs, write_outputs
+    from sim.campaign import default_workers, load_campaigns, run_campaign, specs, write_outputs, write_variant_outputs
     from sim.metrics import format_tables
 
     try:
-        plan = load_campaign(config_path, sets=sets)
+        plans = load_campaigns(config_path, sets=sets)
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
     workers = workers or default_workers()
-    total = len(specs(plan))
+    total = sum(len(specs(plan)) for plan in plans)
+    runs = []
     with tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
-        results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
-    data = write_outputs(plan, results, wall_s, workers, out)
-    click.echo(format_tables(data["tables"]))
+        for plan in plans:
+            results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
+            runs.append((plan, results, wall_s))
+    if len(runs) == 1 and runs[0][0].variant is None:
+        plan, results, wall_s = runs[0]
+        data = write_outputs(plan, results, wall_s, workers, out)
+        click.echo(format_tables(data["tables"]))
+        written = out / "encounters.csv"
+    else:
+        data = write_variant_outputs(runs, workers, out)
+        for name, variant in data["variants"].items():
+            click.echo(f"== variant {name} ==")
+            click.echo(format_tables(variant["tables"]))
+        written = out / "encounters-<variant>.csv"
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
                f"with {workers} worker(s); paper numbers are out of 150 sets.")
-    click.echo(f"wrote {out / 'encounters.csv'} and {out / 'summary.json'}")
-
+    click.echo(f"wrote {written} and {out / 'summary.json'}")
 
 if __name__ == "__main__":
     main()

@@ -16,7 +16,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -42,6 +42,9 @@ class CampaignSection(Frozen):
     sets: int = Field(150, ge=1, le=1_000_000)
     modes: tuple[Mode, ...] = ("persistent", "cautious")
     configurations: tuple[str, ...] = ("A", "B", "C")
+    # Named overrides of the guardian's sections or of [world], each run as a campaign of its own
+    # on the same seeds (e.g. raw readings vs tracks); empty: one campaign.
+    variants: dict[str, dict[str, Any]] = {}
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,7 @@ class Campaign:
     guardian: GuardianConfig
     world: WorldConfig
     source: str = "<inline>"
+    variant: str | None = None  # its name among the file's [campaign.variants], if any
 
     def guardian_for(self, configuration: str) -> GuardianConfig:
         return self.guardian.with_configuration(configuration)
@@ -63,8 +67,22 @@ class Campaign:
         return self.world.model_copy(update={"mode": mode})
 
 
-def load_campaign(path: str | Path, sets: int | None = None) -> Campaign:
-    """A campaign file: a ``[campaign]`` table, a preset it names, and overrides of either's sections."""
+def load_campaign(path: str | Path, sets: int | None = None, variant: str | None = None) -> Campaign:
+    """A campaign file: a ``[campaign]`` table, a preset it names, and overrides of either's sections.
+
+    ``variant`` applies that entry of ``[campaign.variants]`` over the rest.
+    """
+    section, data, source = _read_campaign(path)
+    return _build(section, data, source, sets, variant)
+
+
+def load_campaigns(path: str | Path, sets: int | None = None) -> list[Campaign]:
+    """One campaign per variant the file names, in its order; the file's one campaign if it names none."""
+    section, data, source = _read_campaign(path)
+    return [_build(section, data, source, sets, name) for name in (section.variants or [None])]
+
+
+def _read_campaign(path: str | Path) -> tuple[CampaignSection, dict, str]:
     source = str(path)
     data = read_toml(path)
     campaign = validate(CampaignSection, data.pop("campaign", {}), source, "campaign")
@@ -75,6 +93,15 @@ def load_campaign(path: str | Path, sets: int | None = None) -> Campaign:
     for name in campaign.configurations:
         if name not in CONFIGURATIONS:
             raise ConfigError(source, "campaign.configurations", f"unknown configuration '{name}', expected A, B or C")
+    return campaign, data, source
+
+
+def _build(campaign: CampaignSection, data: dict, source: str, sets: int | None, variant: str | None) -> Campaign:
+    if variant is not None:
+        if variant not in campaign.variants:
+            raise ConfigError(source, "campaign.variants", f"no variant '{variant}' (has {sorted(campaign.variants)})")
+        data = deep_merge(data, campaign.variants[variant])
+        source = f"{source} [variant {variant}]"
     ours, extra = split_sections(data, source, frozenset({"world"}))
     guardian = validate(GuardianConfig, ours, source)
     world = validate(WorldConfig, extra.get("world", {}), source, "world")
@@ -86,6 +113,7 @@ def load_campaign(path: str | Path, sets: int | None = None) -> Campaign:
         guardian=guardian,
         world=world,
         source=source,
+        variant=variant,
     )
 
 
@@ -245,5 +273,29 @@ def write_outputs(campaign: Campaign, results: list[EncounterResult], wall_s: fl
     out.mkdir(parents=True, exist_ok=True)
     write_csv(results, out / "encounters.csv")
     data = summary(campaign, results, wall_s, workers)
+    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+    return data
+
+
+def write_variant_outputs(
+    runs: list[tuple[Campaign, list[EncounterResult], float]], workers: int, out: Path
+) -> dict:
+    """Several variants of one campaign: encounters-<variant>.csv each, and one summary.json whose
+    ``variants`` maps each name to the summary a single campaign would have (with its ``tables``)."""
+    out.mkdir(parents=True, exist_ok=True)
+    variants = {}
+    for campaign, results, wall_s in runs:
+        write_csv(results, out / f"encounters-{campaign.variant}.csv")
+        variants[campaign.variant] = summary(campaign, results, wall_s, workers)
+    first = runs[0][0]
+    data = {
+        "encounters": sum(v["encounters"] for v in variants.values()),
+        "wall_s": round(sum(v["wall_s"] for v in variants.values()), 3),
+        "sim_s": round(sum(v["sim_s"] for v in variants.values()), 1),
+        "workers": workers,
+        "seed": first.seed,
+        "sets": first.sets,
+        "variants": variants,
+    }
     (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
     return data
