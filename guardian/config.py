@@ -201,7 +201,8 @@ class ImmConfig(Frozen):
 
     quiet_sigma_mps2: float = Field(0.3, gt=0)  # sigma_a of the constant-velocity mode
     manoeuvre_sigma_mps2: float = Field(2.0, gt=0)  # sigma_a of the manoeuvring mode
-    stay_probability: float = Field(0.95, gt=0, lt=1)  # per update, of staying in a mode
+    quiet_stay_probability: float = Field(0.95, gt=0, lt=1)  # per step, of flying on steadily
+    manoeuvre_stay_probability: float = Field(0.97, gt=0, lt=1)  # per step, of manoeuvring on (a turn lasts seconds)
 
 
 class TrackingConfig(Frozen):

@@ -26,15 +26,15 @@ worst case over 5 seeds each):
 - ``none``: the plain filter at sigma_a.
 
 Why adaptive, from the benchmark (5 Hz / 10 Hz sensing): worst-case track
-RMSE 0.534 / 0.420 m for adaptive, 0.534 / 0.437 m for the IMM, 0.608 /
-0.556 m for the plain filter, at 20 / 105 / 20 us per predict + update. The
-adaptive filter is as accurate as the IMM where it matters (manoeuvres; the
-IMM is better only in straight flight, 0.41 against 0.47 m at 5 Hz) at a
+RMSE 0.534 / 0.420 m for adaptive, 0.529 / 0.430 m for the IMM, 0.608 /
+0.556 m for the plain filter, at about 20 / 105 / 20 us per predict + update.
+The adaptive filter is as accurate as the IMM where it matters (manoeuvres;
+the IMM is better in straight flight, 0.41 against 0.47 m at 5 Hz) at a
 fifth of the cost, inside the 25 us budget. A strong-tracking variant
 (inflating the prior by Zhou & Frank's fading factor) was tried and was
 worse than both. At 5 Hz no constant-velocity filter tried reaches half the
 raw RMSE (0.46 m) on the manoeuvring flights: 0.5 m noise at 5 Hz leaves too
-few readings in a manoeuvre; at 10 Hz the adaptive filter does.
+few readings in a manoeuvre to see it early; at 10 Hz the adaptive filter does.
 """
 
 from __future__ import annotations
@@ -179,9 +179,10 @@ def new_filter(position: np.ndarray, velocity: np.ndarray, r: np.ndarray, veloci
     return kf
 
 
-def imm_transition(stay: float) -> np.ndarray:
-    """Two-mode Markov matrix, rows = from (filterpy's code convention, see the module docstring)."""
-    return np.array([[stay, 1.0 - stay], [1.0 - stay, stay]])
+def imm_transition(quiet_stay: float, manoeuvre_stay: float) -> np.ndarray:
+    """The two-mode Markov matrix with M[i, j] = P(mode j next | mode i now): rows are "from",
+    as filterpy's code uses it (cbar = mu @ M), not as its docstring says."""
+    return np.array([[quiet_stay, 1.0 - quiet_stay], [1.0 - manoeuvre_stay, manoeuvre_stay]])
 
 
 class TrackFilter:
@@ -204,7 +205,10 @@ class TrackFilter:
             manoeuvring = new_filter(np.asarray(position, float), np.asarray(velocity, float), r,
                                      config.initial_velocity_sigma_mps)
             self.sigmas = (imm.quiet_sigma_mps2, imm.manoeuvre_sigma_mps2)
-            self.imm = IMMEstimator([quiet, manoeuvring], np.array([0.9, 0.1]), imm_transition(imm.stay_probability))
+            self.imm = IMMEstimator(
+                [quiet, manoeuvring], np.array([0.9, 0.1]),
+                imm_transition(imm.quiet_stay_probability, imm.manoeuvre_stay_probability),
+            )
             self.filters = (quiet, manoeuvring)
         else:
             self.kf = kf
