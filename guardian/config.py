@@ -221,6 +221,9 @@ class TrackingConfig(Frozen):
     initial_velocity_sigma_mps: float = Field(5.0, gt=0)  # velocity unknown at a track's first detection
     confirm_m: int = Field(3, ge=1)  # M-of-N: a track is confirmed after M hits ...
     confirm_n: int = Field(5, ge=1)  # ... within its first N chances
+    # An anonymous track not confirmed within this long is dropped: a backstop for the silent
+    # scans an obstacle sensor never reports, until its scan period is learnt (guardian/tracking/tracker.py).
+    tentative_max_age_s: float = Field(1.5, gt=0)
     deletion_time_s: float = Field(5.0, gt=0)  # deleted after this long with no update
     max_position_sigma_m: float = Field(25.0, gt=0)  # ... or when the position is this uncertain
     gate_chi2: float = Field(16.27, gt=0)  # squared Mahalanobis gate: chi-square, 3 dof, P = 0.999

@@ -11,15 +11,22 @@ class Deleter:
     def __init__(self, config: TrackingConfig, initiator: Initiator):
         self.deletion_time_s = config.deletion_time_s
         self.max_sigma_m = config.max_position_sigma_m
+        self.tentative_max_age_s = config.tentative_max_age_s
         self.initiator = initiator
 
     def reason(self, track: Track, t: float) -> str | None:
-        """Why the track should go at ``t``: stale, uncertain, or unconfirmable; None to keep it."""
+        """Why the track should go at ``t``: stale, uncertain, or unconfirmable; None to keep it.
+
+        Unconfirmable: M hits can no longer come within N chances, or (anonymous tracks) not
+        confirmed within tentative_max_age_s.
+        """
         if t - track.last_update_t > self.deletion_time_s:
             return "stale"
         if track.position_sigma_m > self.max_sigma_m:
             return "covariance"
         if self.initiator.hopeless(track):
+            return "unconfirmed"
+        if not track.confirmed and not track.identified and t - track.created_t > self.tentative_max_age_s:
             return "unconfirmed"
         return None
 

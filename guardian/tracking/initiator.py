@@ -20,7 +20,7 @@ class Initiator:
     ) -> Track:
         """A tentative track at a first detection (velocity 0 unless the source reported one)."""
         flt = TrackFilter(self.config, self.model, z, velocity or (0.0, 0.0, 0.0), r)
-        track = Track(track_id, identified, source, flt, t, t)
+        track = Track(track_id, identified, source, flt, t, t, created_t=t)
         if self.config.confirm_m <= 1:
             track.status = Status.CONFIRMED
         return track

@@ -22,6 +22,7 @@ class Track:
     filter: TrackFilter
     t: float  # the time the filter's state is at (last predict or update)
     last_update_t: float
+    created_t: float = 0.0
     status: Status = Status.TENTATIVE
     hits: int = 1  # M-of-N: detections taken ...
     chances: int = 1  # ... out of this many scans or messages since it started

@@ -59,6 +59,10 @@ class Tracker:
         self._scan_key: tuple[str, float] | None = None  # (source, t) of the pending scan
         self._scan: list[Detection] = []
         self._last_scan_t: dict[str, float] = {}
+        # Shortest interval seen between two scans of a source: its scan period. An obstacle
+        # sensor sends nothing when it sees nothing, so the scans it must have made in between
+        # count as misses for tentative tracks (M-of-N counts scans, not messages).
+        self._scan_period: dict[str, float] = {}
         self._next_anonymous = 1
 
     # ------------------------------------------------------------ inputs
@@ -173,9 +177,12 @@ class Tracker:
             self.rejected["duplicate" if t == last else "negative_time_step"] += len(detections)
             return
         self._last_scan_t[source] = t
+        if last is not None:
+            self._scan_period[source] = min(self._scan_period.get(source, math.inf), t - last)
         # Tracks already ahead of this scan (updated by a later scan of another sensor) sit it out.
         candidates = [tr for tr in self.tracks.values() if not tr.identified and tr.t <= t]
         for track in candidates:
+            self._count_silent_scans(track, source, t)
             self.predictor.predict(track, t)
         left = list(range(len(detections)))
         for confirmed in (True, False):
@@ -186,6 +193,15 @@ class Tracker:
             self._start(f"track:{self._next_anonymous}", False, source, t, z, r)
             self._next_anonymous += 1
         self._delete(t)
+
+    def _count_silent_scans(self, track: Track, source: str, t: float) -> None:
+        """Misses for the scans of ``source`` that reported nothing since the track's last chance."""
+        period = self._scan_period.get(source)
+        if track.confirmed or not period:
+            return
+        silent = int(round((t - track.t) / period)) - 1
+        for _ in range(max(0, silent)):
+            self._score(track, False)
 
     def _assign(self, tracks: list[Track], detections: list[Detection], left: list[int]) -> list[int]:
         """GNN between ``tracks`` and the detections still unassigned; updates the pairs, returns the rest."""
