@@ -27,6 +27,14 @@ def write(tmp_path, text, name="bad.toml"):
         ("[trigger]\nenabled = ['thanatosis']\n", "trigger", "thresholds.thanatosis is not set"),
         ("[risk.battery]\nweight = nan\n", "risk.battery.weight", "finite number"),
         ("[radar]\nrange = 3\n", "radar", "unknown key"),
+        ("[tracking]\nconfirm_m = 6\n", "tracking", "confirm_m (6) must not exceed confirm_n (5)"),
+        ("[tracking]\ngate_chi2 = 0\n", "tracking.gate_chi2", "greater than 0"),
+        ("[tracking]\ndeletion_time_s = -5\n", "tracking.deletion_time_s", "greater than 0"),
+        ("[tracking.measurement_sigma_m]\nadsb = -3\n", "tracking.measurement_sigma_m", "source 'adsb'"),
+        ("[tracking]\nmanoeuvre = 'guess'\n", "tracking.manoeuvre", "'adaptive', 'imm' or 'none'"),
+        ("[tracking]\nenable = true\n", "tracking.enable", "unknown key"),
+        ("[tracking.adaptive]\nmax_scale = 0.5\n", "tracking.adaptive.max_scale", "greater than or equal to 1"),
+        ("[risk.closing]\nhorizon_s = 0\n", "risk.closing.horizon_s", "greater than 0"),
     ],
 )
 def test_guardian_config_errors_name_file_key_and_reason(tmp_path, text, key, reason):
@@ -92,25 +100,6 @@ def test_configurations_restrict_the_trigger():
     with pytest.raises(ConfigError, match="unknown 'D'"):
         GuardianConfig().with_configuration("D")
 
-
-@pytest.mark.parametrize(
-    "text, key, reason",
-    [
-        ("[tracking]\nconfirm_m = 6\n", "tracking", "confirm_m (6) must not exceed confirm_n (5)"),
-        ("[tracking]\ngate_chi2 = 0\n", "tracking.gate_chi2", "greater than 0"),
-        ("[tracking]\ndeletion_time_s = -5\n", "tracking.deletion_time_s", "greater than 0"),
-        ("[tracking.measurement_sigma_m]\nadsb = -3\n", "tracking.measurement_sigma_m", "source 'adsb'"),
-        ("[tracking]\nmanoeuvre = 'guess'\n", "tracking.manoeuvre", "'adaptive', 'imm' or 'none'"),
-        ("[tracking]\nenable = true\n", "tracking.enable", "unknown key"),
-        ("[tracking.adaptive]\nmax_scale = 0.5\n", "tracking.adaptive.max_scale", "greater than or equal to 1"),
-        ("[risk.closing]\nhorizon_s = 0\n", "risk.closing.horizon_s", "greater than 0"),
-    ],
-)
-def test_tracking_config_errors_name_file_key_and_reason(tmp_path, text, key, reason):
-    path = write(tmp_path, text)
-    with pytest.raises(ConfigError) as caught:
-        load_config(path)
-    assert caught.value.key == key and reason in caught.value.reason
 
 
 def test_tracking_sigmas_given_are_merged_over_the_defaults(tmp_path):
