@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -23,13 +24,20 @@ def main() -> None:
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/campaign"),
               show_default=True, help="Where encounters.csv and summary.json go.")
 @click.option("--sets", type=click.IntRange(min=1), default=None, help="Run only the first K initial sets.")
+@click.option("--trace", "traces", type=click.IntRange(min=0), multiple=True,
+              help="Also write the decision log of initial set K, every mode and configuration (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, quiet: bool) -> None:
+def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, traces: tuple[int, ...],
+             quiet: bool) -> None:
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
-    from sim.campaign import default_workers, load_campaigns, run_campaign, specs, write_outputs, write_variant_outputs
-    from sim.metrics import format_tables
+    from guardian.plots import plot_campaign, plot_encounter
+    from sim.campaign import (
+        default_workers, load_campaigns, run_campaign, run_encounter, specs, write_outputs, write_trace,
+        write_variant_outputs,
+    )
+    from sim.metrics import PAPER_TABLES, format_tables
 
     try:
         plans = load_campaigns(config_path, sets=sets)
@@ -42,20 +50,230 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
         for plan in plans:
             results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
             runs.append((plan, results, wall_s))
-    if len(runs) == 1 and runs[0][0].variant is None:
+    if len(runs) == 1 and runs[0][0].variant is None:  # a plain campaign: the files as they always were
         plan, results, wall_s = runs[0]
         data = write_outputs(plan, results, wall_s, workers, out)
-        click.echo(format_tables(data["tables"]))
+        summaries = [data]
         written = out / "encounters.csv"
-    else:
+    else:  # [campaign.variants]: one set of tables per variant
         data = write_variant_outputs(runs, workers, out)
-        for name, variant in data["variants"].items():
-            click.echo(f"== variant {name} ==")
-            click.echo(format_tables(variant["tables"]))
+        summaries = list(data["variants"].values())
         written = out / "encounters-<variant>.csv"
+    for (plan, _, _), summary in zip(runs, summaries):
+        if plan.variant is not None:
+            click.echo(f"== variant {plan.variant} ==")
+        click.echo(format_tables(summary["tables"]))
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
                f"with {workers} worker(s); paper numbers are out of 150 sets.")
     click.echo(f"wrote {written} and {out / 'summary.json'}")
+    for (plan, _, _), summary in zip(runs, summaries):
+        suffix = "" if plan.variant is None else f"-{plan.variant}"
+        click.echo(f"plot: {plot_campaign(summary, out / f'campaign{suffix}.png', PAPER_TABLES)}")
+        for set_index in traces:
+            for mode in plan.modes:
+                for configuration in plan.configurations:
+                    records: list[dict] = []
+                    run_encounter(plan, set_index, mode, configuration, records)
+                    log = out / "traces" / f"set{set_index:03d}{suffix}-{mode}-{configuration}.jsonl"
+                    write_trace(records, log)
+                    click.echo(f"trace: {log}  plot: {plot_encounter(records, log.with_suffix('.png'))}")
+
+
+@main.command()
+@click.option("--connect", required=True, metavar="URL",
+              help="The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:..., serial:DEV:BAUD.")
+@click.option("--threats", metavar="URL", default=None, help="A second link that carries threat sources.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A preset (TOML); its [world] section, if any, is ignored.")
+@click.option("--configuration", type=click.Choice(["A", "B", "C"]), default=None,
+              help="Restrict the trigger to the paper's configuration A, B or C.")
+@click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write guardian.tlog and decisions.jsonl here.")
+@click.option("-v", "--verbose", is_flag=True, help="Log at debug level.")
+def run(connect: str, threats: str | None, config_path: Path | None, configuration: str | None,
+        log_dir: Path | None, verbose: bool) -> None:
+    """The onboard service: MAVLink in, risk and behaviours, rover modes out."""
+    import logging
+
+    from guardian.daemon.runner import run_daemon
+    from guardian.daemon.transport import parse_endpoint
+
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    config = _load_guardian_config(config_path, configuration)
+    for url in filter(None, (connect, threats)):
+        try:
+            parse_endpoint(url)
+        except ValueError as error:
+            raise click.BadParameter(str(error)) from None
+    sys.exit(run_daemon(config, connect, threats, log_dir))
+
+
+def _load_guardian_config(config_path: Path | None, configuration: str | None):
+    from guardian.config import GuardianConfig, load_config
+
+    try:
+        config = load_config(config_path)[0] if config_path else GuardianConfig()
+        return config.with_configuration(configuration) if configuration else config
+    except ConfigError as error:
+        raise click.ClickException(str(error)) from None
+
+
+EXIT_SKIPPED = 3  # replay finished, but some log records were skipped
+
+
+@main.command()
+@click.argument("tlog", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Replay with this preset [default: the one recorded in decisions.jsonl beside the log].")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the replayed decisions.jsonl here.")
+@click.option("--compare", "compare_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also replay with this preset and print where and when the decisions differ.")
+def replay(tlog: Path, config_path: Path | None, out: Path | None, compare_path: Path | None) -> None:
+    """Re-run a telemetry log (.tlog) through the decision core. Exit status 3 if records were skipped."""
+    from guardian.logs.decisions import DecisionLog
+    from guardian.replay import differences, recorded_config, replay as replay_log
+
+    seed = 0
+    if config_path is None and (recorded := recorded_config(tlog.parent)) is not None:
+        config, seed = recorded
+        click.echo(f"configuration: as recorded in {tlog.parent / 'decisions.jsonl'}")
+    else:
+        config = _load_guardian_config(config_path, None)
+    data = tlog.read_bytes()
+    result = replay_log(data, config, seed)
+    for skipped in result.skipped:
+        click.echo(f"{tlog}: byte {skipped.offset}: skipped: {skipped.reason}", err=True)
+    click.echo(f"{result.messages} messages replayed, {len(result.skipped)} skipped")
+    for t, behaviour in result.behaviours():
+        click.echo(f"  t={t:8.2f} s  {behaviour}")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        log = DecisionLog(open(out / "decisions.jsonl", "w", encoding="utf-8"))
+        for record in result.records:
+            log.write(record)
+        log.close()
+        click.echo(f"decision log: {out / 'decisions.jsonl'}")
+    if compare_path is not None:
+        other = replay_log(data, _load_guardian_config(compare_path, None), seed)
+        lines = differences(result.records, other.records)
+        click.echo(f"compared with {compare_path}: " + (f"{len(lines)} difference(s)" if lines else "no difference"))
+        for line in lines:
+            click.echo(f"  {line}")
+    if result.skipped:
+        sys.exit(EXIT_SKIPPED)
+
+
+@main.group()
+def plot() -> None:
+    """Draw encounters and campaigns as PNG pictures."""
+
+
+@plot.command("encounter")
+@click.argument("source", type=click.Path(exists=True, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG to write [default: beside the log, .png].")
+def plot_encounter_command(source: Path, out: Path | None) -> None:
+    """Paths and risk timeline of one encounter, from a decision log (.jsonl) or a directory holding one."""
+    from guardian.logs.decisions import read_decisions
+    from guardian.plots import plot_encounter
+
+    logs = sorted(source.glob("*.jsonl")) if source.is_dir() else [source]
+    if not logs:
+        raise click.ClickException(f"{source}: no decision log (*.jsonl) in this directory")
+    if out is not None and len(logs) > 1:
+        raise click.ClickException(f"{source}: holds {len(logs)} logs; name one, or drop --out")
+    for log in logs:
+        records, bad = read_decisions(log)
+        for line in bad:
+            click.echo(f"{log}:{line.line}: skipped: {line.reason}", err=True)
+        try:
+            written = plot_encounter(records, out or log.with_suffix(".png"))
+        except ValueError as error:
+            raise click.ClickException(f"{log}: {error}") from None
+        click.echo(f"plot: {written}")
+
+
+@plot.command("campaign")
+@click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="PNG to write [default: DIRECTORY/campaign.png].")
+def plot_campaign_command(directory: Path, out: Path | None) -> None:
+    """Table 2 and Table 3 of a campaign's summary.json as bar charts beside the paper's numbers."""
+    from guardian.plots import plot_campaign
+    from sim.metrics import PAPER_TABLES
+
+    summary_path = directory / "summary.json"
+    try:
+        data = json.loads(summary_path.read_text())
+        data["tables"]
+    except FileNotFoundError:
+        raise click.ClickException(f"{summary_path}: no such file (run 'guardian campaign --out {directory}')") from None
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise click.ClickException(f"{summary_path}: not a campaign summary ({error})") from None
+    click.echo(f"plot: {plot_campaign(data, out or directory / 'campaign.png', PAPER_TABLES)}")
+
+
+@main.command(name="sim")
+@click.option("--listen", "listen", multiple=True, metavar="URL",
+              help="Where to serve, pymavlink style: tcpin:HOST:PORT (tcp: too), udpin:HOST:PORT, udpout:HOST:PORT. "
+                   "Repeatable. [default: tcpin:127.0.0.1:5760 and udpout:127.0.0.1:14550, like ArduPilot SITL]")
+@click.option("--scenario", "scenario_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A scenario TOML file (rover, drone, goal, refuge in local NED metres).")
+@click.option("--seed", type=click.IntRange(min=0), default=2017, show_default=True,
+              help="Campaign seed: picks the initial set (unless --scenario) and seeds the world.")
+@click.option("--set", "set_index", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Which initial set of the seeded campaign.")
+@click.option("--mode", type=click.Choice(["persistent", "cautious"]), default=None,
+              help="Drone pursuit mode [default: the preset's, else persistent].")
+@click.option("--speed", type=click.FloatRange(min=0), default=1.0, show_default=True,
+              help="Multiple of real time; 0 runs as fast as possible. Timestamps are simulated time.")
+@click.option("--config", "preset", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A preset whose [world] tables set the world (e.g. config/paper-2017.toml).")
+@click.option("--autostart", is_flag=True, help="Arm and set AUTO at t = 0, as in the paper.")
+@click.option("--once", is_flag=True, help="Exit when the encounter ends; print its outcome as one JSON line.")
+@click.option("--home", default="-35.363261,149.165230,584", show_default=True, metavar="LAT,LON[,ALT]",
+              help="Home (the local origin): degrees, metres AMSL.")
+@click.option("--drone-position/--no-drone-position", default=True, show_default=True,
+              help="The drone's own GLOBAL_POSITION_INT (system 2).")
+@click.option("--remote-id/--no-remote-id", default=False, show_default=True,
+              help="The drone broadcasts Remote ID (OPEN_DRONE_ID_BASIC_ID / _LOCATION).")
+@click.option("--obstacle/--no-obstacle", default=False, show_default=True,
+              help="The rover's sensor reports the drone as anonymous OBSTACLE_DISTANCE_3D.")
+@click.option("--signing-key", envvar="GUARDIAN_SIM_SIGNING_KEY", default=None, metavar="KEY",
+              help="MAVLink 2 signing: 64 hex digits, or a passphrase (SHA-256). Unsigned commands are then refused.")
+@click.option("--loss", type=click.FloatRange(0, 1), default=0.0, help="Link fault: packet loss probability.")
+@click.option("--latency-ms", type=click.FloatRange(0, 60000), default=0.0, help="Link fault: one-way delay.")
+@click.option("--jitter-ms", type=click.FloatRange(0, 60000), default=0.0, help="Link fault: delay spread (+-).")
+@click.option("--duplicate", type=click.FloatRange(0, 1), default=0.0, help="Link fault: duplication probability.")
+@click.option("--reorder", type=click.FloatRange(0, 1), default=0.0, help="Link fault: reordering probability.")
+@click.option("--corrupt", type=click.FloatRange(0, 1), default=0.0, help="Link fault: one-byte corruption probability.")
+@click.option("--fault-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the link faults.")
+@click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
+              help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
+def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, home, drone_position,
+        remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt, fault_seed,
+        fault_direction) -> None:
+    """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and a drone (system 2)."""
+    from sim.autopilot import SimOptions
+    from sim.faults import FaultConfig
+    from sim.serve import DEFAULT_LISTEN, SimRun, parse_home, serve
+
+    try:
+        run = SimRun(
+            listen=tuple(listen) or DEFAULT_LISTEN, scenario_path=scenario_path, seed=seed, set_index=set_index,
+            mode=mode, speed=speed, preset=preset, autostart=autostart, once=once, home=parse_home(home),
+            signing_key=signing_key,
+            faults=FaultConfig(loss=loss, latency_s=latency_ms / 1000, jitter_s=jitter_ms / 1000, duplicate=duplicate,
+                               reorder=reorder, corrupt=corrupt),
+            fault_seed=fault_seed, fault_direction=fault_direction,
+            options=SimOptions(drone_position=drone_position, remote_id=remote_id, obstacle=obstacle),
+        )
+        serve(run)
+    except (ConfigError, ValueError, OSError) as error:
+        raise click.ClickException(str(error)) from None
+
 
 if __name__ == "__main__":
     main()

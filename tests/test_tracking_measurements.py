@@ -5,49 +5,26 @@ import math
 import pytest
 
 from guardian.events import ThreatDetection
+from guardian.mavlink import units
+from guardian.mavlink.units import Geodetic
 from guardian.tracking import measurements as m
 
-HOME = m.Home(51.0, -2.0, 100.0)
+HOME = Geodetic(51.0, -2.0, 100.0)
 
 
-def test_units():
-    assert m.deg_from_degE7(-1234567890) == pytest.approx(-123.456789)
-    assert m.m_from_mm(-1500) == -1.5
-    assert m.mps_from_cmps(250) == 2.5
-    assert m.rad_from_cdeg(18000) == pytest.approx(math.pi)
+def test_positions_go_through_the_codecs_flat_earth_and_refuse_non_positions():
+    # 1e-5 degree north of home and 10 m above it, as guardian/mavlink/units.py places it
+    event = m.from_global_position_int(0.0, 7, 510000100, -20000000, 110000, 0, 0, 0, HOME)
+    assert event.position == pytest.approx(units.ned_from_geodetic(Geodetic(51.00001, -2.0, 110.0), HOME))
+    assert event.position == pytest.approx((1.1132, 0.0, -10.0), abs=1e-4)
+    assert m.from_global_position_int(0.0, 7, 0, 0, 110000, 0, 0, 0, HOME) is None  # 0, 0: unknown
+    assert m.from_global_position_int(0.0, 7, 950000000, 0, 110000, 0, 0, 0, HOME) is None  # latitude 95
 
 
-def test_geodetic_to_ned_is_arduPilots_flat_earth():
-    # 1e-5 degree of latitude is LATLON_TO_M * 100 = 1.113 m north, anywhere.
-    n, e, d = m.geodetic_to_ned(51.00001, -2.0, 110.0, HOME)
-    assert (n, e, d) == pytest.approx((1.1131884502, 0.0, -10.0))
-    # Longitude shrinks with cos(latitude): at 60 degrees, half.
-    _, e60, _ = m.geodetic_to_ned(60.0, 0.00002, None, m.Home(60.0, 0.0))
-    assert e60 == pytest.approx(2 * 1.1131884502 * math.cos(math.radians(60.0)))
-    assert m.geodetic_to_ned(51.0, -2.0, None, HOME)[2] == 0.0  # altitude unknown: at our level
-
-
-def test_flat_earth_error_below_a_metre_at_ten_km():
-    lat, lon = 51.0 + 0.0636, -2.0 + 0.101  # about 7 km north, 7 km east
-    n, e, _ = m.geodetic_to_ned(lat, lon, None, HOME)
-    p1, p2, dl = math.radians(HOME.lat_deg), math.radians(lat), math.radians(lon - HOME.lon_deg)
-    a = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(dl / 2) ** 2
-    haversine = 2 * 6378100.0 * math.asin(math.sqrt(a))  # ArduPilot's RADIUS_OF_EARTH
-    assert 9_000 < math.hypot(n, e) < 11_000
-    assert abs(math.hypot(n, e) - haversine) < 1.0
-
-
-def test_geodetic_refuses_impossible_coordinates_and_wraps_the_antimeridian():
-    with pytest.raises(ValueError):
-        m.geodetic_to_ned(91.0, 0.0, None, HOME)
-    _, east, _ = m.geodetic_to_ned(0.0, -179.99999, None, m.Home(0.0, 179.99999))
-    assert east == pytest.approx(2 * 1.1131884502)
-
-
-def test_global_position_int_names_the_system_and_reads_relative_altitude():
-    event = m.from_global_position_int(3.0, 7, 510000100, -20000000, 25000, 150, -200, 30, HOME)
+def test_global_position_int_names_the_system():
+    event = m.from_global_position_int(3.0, 7, 510000000, -20000000, 125000, 150, -200, 30, HOME)
     assert event.threat_id == "mavlink:7" and event.source == "mavlink" and event.t == 3.0
-    assert event.position == pytest.approx((1.1131884502, 0.0, -25.0))
+    assert event.position == pytest.approx((0.0, 0.0, -25.0))
     assert event.velocity == pytest.approx((1.5, -2.0, 0.3))
 
 

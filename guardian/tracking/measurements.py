@@ -8,7 +8,7 @@ the position is unknown. Field names, units and "unknown" sentinels follow
 MAVLink's common.xml and ardupilotmega.xml (as shipped in pymavlink 2.4.x,
 ``dialects/v20``):
 
-- GLOBAL_POSITION_INT (33): lat/lon degE7, relative_alt mm above home, vx/vy/vz cm/s NED.
+- GLOBAL_POSITION_INT (33): lat/lon degE7, alt mm (MSL), vx/vy/vz cm/s NED.
 - ADSB_VEHICLE (246): lat/lon degE7, altitude mm (ASL), heading cdeg (course over
   ground), hor_velocity cm/s, ver_velocity cm/s up; validity in ``flags`` (ADSB_FLAGS).
 - OPEN_DRONE_ID_LOCATION (12901): lat/lon degE7 (unknown: both 0), altitudes m
@@ -18,73 +18,38 @@ MAVLink's common.xml and ardupilotmega.xml (as shipped in pymavlink 2.4.x,
 - OBSTACLE_DISTANCE_3D (11037, ardupilotmega): x/y/z m in ``frame`` (MAV_FRAME),
   obstacle_id UINT16_MAX when unknown.
 
-Identity rules: ``mavlink:<system id>``, ``adsb:<ICAO address, 6 hex digits>``,
-``remote_id:<UAS id or MAC>``; obstacle detections carry none.
+Identity rules: ``mavlink:<system id>`` (as guardian/mavlink/codec.py names them),
+``adsb:<ICAO address, 6 hex digits>``, ``remote_id:<UAS id or MAC>``; obstacle
+detections carry none. Units and geodetic -> local NED are guardian/mavlink/units.py's
+(ArduPilot's flat-earth model); what is added here is per source: sentinels,
+validity flags, frames, accuracies and identities. A position that is not a
+latitude/longitude (or is 0, 0) gives None, as the codec counts it.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from guardian.events import ThreatDetection, ThreatPosition, Vec3
-
-# ------------------------------------------------------------------ units
-
-
-def deg_from_degE7(value: int) -> float:
-    """MAVLink's degE7 integers (lat, lon) to degrees."""
-    return value * 1e-7
-
-
-def m_from_mm(value: int) -> float:
-    return value * 1e-3
-
-
-def mps_from_cmps(value: int) -> float:
-    return value * 1e-2
-
-
-def rad_from_cdeg(value: int) -> float:
-    """Centidegrees (headings, courses) to radians."""
-    return math.radians(value * 1e-2)
-
+from guardian.mavlink.units import (
+    Geodetic, deg_from_degE7, m_from_cm, m_from_mm, ned_from_geodetic, rad_from_cdeg, valid_lat_lon,
+)
 
 # ------------------------------------------------------------------ frames
 
-#: Metres per degree of latitude, and of longitude at the equator: ArduPilot's
-#: LATLON_TO_M (AP_Math/definitions.h, 0.011131884502145034 m per 1e-7 degree),
-#: so guardian's local frame matches the autopilot's own to the centimetre.
-M_PER_DEG = 0.011131884502145034 * 1e7
 
+def _local(lat_e7: int, lon_e7: int, alt_m: float | None, home: Geodetic) -> Vec3 | None:
+    """degE7 latitude/longitude and an altitude (same datum as ``home.alt_m``) to local NED about home.
 
-@dataclass(frozen=True, slots=True)
-class Home:
-    """The local frame's origin: home position, altitude above mean sea level."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float = 0.0
-
-
-def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_m: float | None, home: Home) -> Vec3:
-    """Latitude, longitude and altitude (same datum as ``home.alt_m``) to local NED metres.
-
-    The flat-earth (equirectangular) approximation ArduPilot uses in
-    Location::get_distance_NE: north = dlat * M_PER_DEG, east = dlon *
-    M_PER_DEG * cos(mean latitude). Within 10 km of home its error is below
-    about 1 m (the earth's curvature drops 7.8 m at 10 km, mostly vertical,
-    which a rover's threats never reach). ``alt_m`` None: down = 0 (unknown
-    height is put at the rover's level, the closer and so more cautious guess).
+    None when it is no position (not a latitude/longitude, or the 0, 0 that
+    senders use for "unknown"). An unknown altitude puts the threat at home's
+    level with down = 0: the nearer, so more cautious, guess.
     """
-    if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
-        raise ValueError(f"not a latitude/longitude: {lat_deg}, {lon_deg}")
-    dlon = (lon_deg - home.lon_deg + 180.0) % 360.0 - 180.0  # across the antimeridian
-    north = (lat_deg - home.lat_deg) * M_PER_DEG
-    east = dlon * M_PER_DEG * math.cos(math.radians((lat_deg + home.lat_deg) / 2.0))
-    down = 0.0 if alt_m is None else home.alt_m - alt_m
-    return (north, east, down)
+    lat, lon = deg_from_degE7(lat_e7), deg_from_degE7(lon_e7)
+    if not valid_lat_lon(lat, lon) or (lat_e7 == 0 and lon_e7 == 0):
+        return None
+    return ned_from_geodetic(Geodetic(lat, lon, home.alt_m if alt_m is None else alt_m), home)
 
 
 def velocity_from_course(course_rad: float, ground_speed_mps: float, climb_mps: float = 0.0) -> Vec3:
@@ -171,22 +136,23 @@ def odid_sigma_m(accuracy: int, bounds: dict[int, float]) -> float | None:
 
 
 def from_global_position_int(
-    t: float, system_id: int, lat: int, lon: int, relative_alt: int, vx: int, vy: int, vz: int, home: Home
-) -> ThreatPosition:
+    t: float, system_id: int, lat: int, lon: int, alt: int, vx: int, vy: int, vz: int, home: Geodetic
+) -> ThreatPosition | None:
     """A MAVLink system broadcasting its position: identity is its system id.
 
-    ``relative_alt`` (mm above the sender's home) is used rather than ``alt``
-    (MSL), assuming the threat shares our home's ground level; vx/vy/vz are
-    already NED.
+    ``alt`` is mm above mean sea level, against home's AMSL altitude, as the
+    codec places it; vx/vy/vz (cm/s) are already NED.
     """
-    north, east, _ = geodetic_to_ned(deg_from_degE7(lat), deg_from_degE7(lon), None, home)
-    velocity = (mps_from_cmps(vx), mps_from_cmps(vy), mps_from_cmps(vz))
-    return ThreatPosition(t, mavlink_identity(system_id), (north, east, -m_from_mm(relative_alt)), "mavlink", velocity)
+    position = _local(lat, lon, m_from_mm(alt), home)
+    if position is None:
+        return None
+    velocity = (m_from_cm(vx), m_from_cm(vy), m_from_cm(vz))
+    return ThreatPosition(t, mavlink_identity(system_id), position, "mavlink", velocity)
 
 
 def from_adsb_vehicle(
     t: float, icao_address: int, lat: int, lon: int, altitude: int, heading: int, hor_velocity: int,
-    ver_velocity: int, flags: int, home: Home,
+    ver_velocity: int, flags: int, home: Geodetic,
 ) -> ThreatPosition | None:
     """An ADS-B report: identity is the ICAO address; None without valid coordinates.
 
@@ -197,13 +163,13 @@ def from_adsb_vehicle(
     if not flags & ADSB_FLAGS_VALID_COORDS:
         return None
     has_altitude = bool(flags & ADSB_FLAGS_VALID_ALTITUDE)
-    position = geodetic_to_ned(
-        deg_from_degE7(lat), deg_from_degE7(lon), m_from_mm(altitude) if has_altitude else None, home
-    )
+    position = _local(lat, lon, m_from_mm(altitude) if has_altitude else None, home)
+    if position is None:
+        return None
     velocity = None
     if flags & ADSB_FLAGS_VALID_HEADING and flags & ADSB_FLAGS_VALID_VELOCITY:
-        climb = mps_from_cmps(ver_velocity) if flags & ADSB_FLAGS_VERTICAL_VELOCITY_VALID else 0.0
-        velocity = velocity_from_course(rad_from_cdeg(heading), mps_from_cmps(hor_velocity), climb)
+        climb = m_from_cm(ver_velocity) if flags & ADSB_FLAGS_VERTICAL_VELOCITY_VALID else 0.0
+        velocity = velocity_from_course(rad_from_cdeg(heading), m_from_cm(hor_velocity), climb)
     vertical_sigma = None if has_altitude else UNKNOWN_SIGMA_M
     return ThreatPosition(
         t, adsb_identity(icao_address), position, "adsb", velocity, vertical_sigma_m=vertical_sigma
@@ -213,7 +179,7 @@ def from_adsb_vehicle(
 def from_open_drone_id_location(
     t: float, id_or_mac: bytes | Sequence[int], latitude: int, longitude: int, altitude_geodetic: float,
     direction: int, speed_horizontal: int, speed_vertical: int, horizontal_accuracy: int,
-    vertical_accuracy: int, home: Home,
+    vertical_accuracy: int, home: Geodetic,
 ) -> ThreatPosition | None:
     """A Remote ID location: identity from id_or_mac; None when lat and lon are both 0 (unknown).
 
@@ -222,14 +188,14 @@ def from_open_drone_id_location(
     vertically. Direction or speed unknown (36100 cdeg, 25500 cm/s): no
     velocity; vertical speed unknown (6300 cm/s): no climb.
     """
-    if latitude == 0 and longitude == 0:
-        return None
     altitude = None if altitude_geodetic <= ODID_ALTITUDE_UNKNOWN_M else altitude_geodetic
-    position = geodetic_to_ned(deg_from_degE7(latitude), deg_from_degE7(longitude), altitude, home)
+    position = _local(latitude, longitude, altitude, home)  # lat and lon both 0: unknown
+    if position is None:
+        return None
     velocity = None
     if direction != ODID_DIRECTION_UNKNOWN_CDEG and speed_horizontal != ODID_SPEED_UNKNOWN_CMPS:
-        climb = 0.0 if speed_vertical == ODID_VERTICAL_SPEED_UNKNOWN_CMPS else mps_from_cmps(speed_vertical)
-        velocity = velocity_from_course(rad_from_cdeg(direction), mps_from_cmps(speed_horizontal), climb)
+        climb = 0.0 if speed_vertical == ODID_VERTICAL_SPEED_UNKNOWN_CMPS else m_from_cm(speed_vertical)
+        velocity = velocity_from_course(rad_from_cdeg(direction), m_from_cm(speed_horizontal), climb)
     vertical = UNKNOWN_SIGMA_M if altitude is None else odid_sigma_m(vertical_accuracy, ODID_VERTICAL_ACCURACY_M)
     return ThreatPosition(
         t, remote_id_identity(id_or_mac), position, "remote_id", velocity,
@@ -257,23 +223,17 @@ def from_obstacle_distance_3d(
 
 
 __all__ = [
-    "Home",
     "MAV_FRAMES",
-    "M_PER_DEG",
+    "UNKNOWN_SIGMA_M",
     "adsb_identity",
     "body_to_ned",
-    "deg_from_degE7",
     "detection_position",
     "from_adsb_vehicle",
     "from_global_position_int",
     "from_obstacle_distance_3d",
     "from_open_drone_id_location",
-    "geodetic_to_ned",
-    "m_from_mm",
     "mavlink_identity",
-    "mps_from_cmps",
     "odid_sigma_m",
-    "rad_from_cdeg",
     "remote_id_identity",
     "velocity_from_course",
 ]

@@ -1,0 +1,220 @@
+"""``guardian demo``: the bundled simulator and the guardian daemon as two processes on loopback.
+
+1. ``guardian sim`` serves one seeded encounter (an ArduPilot-like rover and a drone) on
+   two UDP ports: one for the guardian, one for the operator.
+2. ``guardian run`` connects to the first, downloads the mission and the rally points.
+3. This process, as the operator's ground station, arms the rover and sets AUTO: the
+   delivery starts and the drone takes off.
+4. When the sim reports the end (goal, capture or time-out) both processes are stopped
+   and the guardian's decision log is summarised.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from guardian.logs.decisions import read_decisions
+
+ROOT = Path(__file__).resolve().parents[1]
+OPERATOR_SYSTEM = 255
+READY_TIMEOUT_S = 30.0
+STOP_TIMEOUT_S = 10.0
+
+
+class DemoError(RuntimeError):
+    pass
+
+
+@dataclass
+class DemoPlan:
+    seed: int = 2017
+    set_index: int = 0
+    mode: str = "persistent"
+    preset: Path = ROOT / "config" / "paper-2017.toml"
+    configuration: str | None = "A"
+    speed: float = 10.0
+    out: Path = Path("runs/demo")
+    time_limit_s: float = 180.0  # wall seconds for the whole encounter
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@dataclass
+class Processes:
+    started: list[subprocess.Popen] = field(default_factory=list)
+
+    def start(self, args: list[str], **kwargs) -> subprocess.Popen:
+        process = subprocess.Popen([sys.executable, "-m", "guardian.cli", *args], cwd=ROOT, **kwargs)
+        self.started.append(process)
+        return process
+
+    def stop_all(self) -> None:
+        for process in self.started:
+            if process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+        for process in self.started:
+            try:
+                process.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+
+
+def wait_for(condition, timeout: float, what: str, alive: list[subprocess.Popen]) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        for process in alive:
+            if process.poll() is not None:
+                raise DemoError(f"{what}: a process exited early with status {process.returncode}")
+        if time.monotonic() > deadline:
+            raise DemoError(f"{what}: not within {timeout:.0f} s")
+        time.sleep(0.05)
+
+
+def mission_loaded(decisions: Path) -> bool:
+    if not decisions.exists():
+        return False
+    records, _ = read_decisions(decisions)
+    kinds = {r.get("kind") for r in records}
+    return "mission" in kinds and "refuges" in kinds
+
+
+def start_delivery(port: int, timeout: float = 10.0) -> None:
+    """As the operator's ground station: arm the rover and switch it to AUTO, each confirmed by its ACK."""
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    link = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=OPERATOR_SYSTEM, source_component=190)
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            link.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if link.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5) is not None:
+                break
+            if time.monotonic() > deadline:
+                raise DemoError("the simulator never answered the operator's heartbeat")
+        for command, params in (
+            (mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0)),
+            (mavutil.mavlink.MAV_CMD_DO_SET_MODE, (mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10)),
+        ):
+            for attempt in range(4):
+                link.mav.command_long_send(1, 1, command, attempt, *params, 0, 0, 0, 0, 0)
+                ack = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5,
+                                      condition=f"COMMAND_ACK.command=={command}")
+                if ack is not None:
+                    break
+            else:
+                raise DemoError(f"no COMMAND_ACK for command {command}")
+            if ack.result != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+                raise DemoError(f"command {command} refused (result {ack.result})")
+    finally:
+        link.close()
+
+
+def run_demo(plan: DemoPlan) -> dict:
+    plan.out.mkdir(parents=True, exist_ok=True)
+    for stale in ("guardian.tlog", "decisions.jsonl"):
+        (plan.out / stale).unlink(missing_ok=True)
+    guardian_port, operator_port = free_udp_port(), free_udp_port()
+    processes = Processes()
+    sim_log = open(plan.out / "sim.log", "w")
+    daemon_log = open(plan.out / "guardian.log", "w")
+    try:
+        sim = processes.start(
+            ["sim", "--listen", f"udpin:127.0.0.1:{guardian_port}", "--listen", f"udpin:127.0.0.1:{operator_port}",
+             "--seed", str(plan.seed), "--set", str(plan.set_index), "--mode", plan.mode, "--speed", str(plan.speed),
+             "--preset", str(plan.preset), "--once"],
+            stdout=subprocess.PIPE, stderr=sim_log, text=True,
+        )
+        run_args = ["run", "--connect", f"udpout:127.0.0.1:{guardian_port}", "--config", str(plan.preset),
+                    "--log-dir", str(plan.out)]
+        if plan.configuration:
+            run_args += ["--configuration", plan.configuration]
+        daemon = processes.start(run_args, stdout=daemon_log, stderr=subprocess.STDOUT)
+        decisions = plan.out / "decisions.jsonl"
+        wait_for(lambda: mission_loaded(decisions), READY_TIMEOUT_S, "guardian downloading the mission", [sim, daemon])
+        start_delivery(operator_port)
+        try:
+            out, _ = sim.communicate(timeout=plan.time_limit_s)
+        except subprocess.TimeoutExpired:
+            raise DemoError(f"the encounter did not end within {plan.time_limit_s:.0f} s of wall time") from None
+        outcome = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
+        daemon.send_signal(signal.SIGTERM)
+        daemon.wait(STOP_TIMEOUT_S)
+    finally:
+        processes.stop_all()
+        sim_log.close()
+        daemon_log.close()
+    return summarise(outcome, plan, daemon.returncode)
+
+
+def summarise(outcome: dict, plan: DemoPlan, daemon_status: int | None) -> dict:
+    records, _ = read_decisions(plan.out / "decisions.jsonl")
+    behaviours: list[dict] = []
+    current = None
+    end_t = outcome.get("end_time_s") or outcome.get("t")
+    for record in records:
+        if record.get("kind") != "decision":
+            continue
+        if record["behaviour"] != (current["name"] if current else "goal"):
+            if current is not None:
+                current["end_s"] = record["t"]
+            current = None if record["behaviour"] in ("goal", "done") else {"name": record["behaviour"],
+                                                                            "start_s": record["t"], "end_s": None}
+            if current is not None:
+                behaviours.append(current)
+    if current is not None:
+        current["end_s"] = end_t
+    acks = {}
+    for record in records:
+        if record.get("kind") == "ack":
+            acks.setdefault((record["command"], record["t"]), record["ack"])
+    commands = [{"command": r["command"], "sent_s": r["t"], "ack": acks.get((r["command"], r["t"]))}
+                for r in records if r.get("kind") == "command"]
+    return {
+        "outcome": outcome.get("outcome"),
+        "end_time_s": end_t,
+        "final_distance_m": outcome.get("final_distance_m"),
+        "seed": plan.seed,
+        "set": plan.set_index,
+        "mode": plan.mode,
+        "configuration": plan.configuration,
+        "behaviours": behaviours,
+        "commands": commands,
+        "guardian_exit_status": daemon_status,
+        "tlog": str(plan.out / "guardian.tlog"),
+        "decision_log": str(plan.out / "decisions.jsonl"),
+        "sim": outcome,
+    }
+
+
+def format_summary(summary: dict) -> str:
+    lines = [
+        f"encounter: set {summary['set']} of seed {summary['seed']}, {summary['mode']} drone, "
+        f"configuration {summary['configuration'] or 'from the preset'}",
+        f"outcome:   {summary['outcome']} at t = {summary['end_time_s']} s, final distance "
+        f"{summary['final_distance_m']:.2f} m" if summary["final_distance_m"] is not None
+        else f"outcome:   {summary['outcome']}",
+    ]
+    lines.append("behaviours:" if summary["behaviours"] else "behaviours: none triggered")
+    for b in summary["behaviours"]:
+        end = f"{b['end_s']:.1f}" if b["end_s"] is not None else "end"
+        lines.append(f"  {b['name']:<11} {b['start_s']:6.1f} s -> {end} s")
+    acked = sum(1 for c in summary["commands"] if c["ack"] == "ACCEPTED")
+    lines.append(f"commands:  {len(summary['commands'])} sent, {acked} acknowledged (ACCEPTED)")
+    for c in summary["commands"]:
+        lines.append(f"  {c['sent_s']:6.1f} s  {c['command']:<32} {c['ack'] or '-'}")
+    lines.append(f"logs:      {summary['tlog']}  {summary['decision_log']}")
+    return "\n".join(lines)

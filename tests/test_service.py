@@ -1,0 +1,75 @@
+"""GuardianService against a scripted autopilot, in memory: telemetry in, commands and reports out."""
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.config import GuardianConfig
+from guardian.events import Behaviour
+from guardian.mavlink.units import degE7_from_deg, geodetic_from_ned
+from guardian.service import GuardianService
+
+from .mavlink_helpers import HOME, heartbeat
+from .scripted import GOAL, REFUGE, ScriptedAutopilot, approach, commands, kinds
+
+@pytest.fixture
+def pilot():
+    service = GuardianService(GuardianConfig().with_configuration("B"), np.random.default_rng(1))
+    scripted = ScriptedAutopilot(service)
+    scripted.boot()
+    return scripted
+
+
+def test_mission_and_rally_points_become_goal_and_refuge(pilot):
+    core = pilot.service.core
+    assert core.goal == pytest.approx(GOAL, abs=0.02)
+    assert core.refuges[0] == pytest.approx(REFUGE, abs=0.02)
+
+
+def test_threat_triggers_guided_speed_and_target_with_a_statustext(pilot):
+    sent = approach(pilot, 1.0, 16.0, until_command=True)
+    assert commands(sent) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0)]
+    texts = [m.text for m in sent if m.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("guardian: flee (risk") and "mavlink:2" in t for t in texts)
+    assert pilot.service.core.behaviour is Behaviour.FLEE
+    after_mode = pilot.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_SET_MODE, 0, 0, 0, 1, 191))
+    assert commands(after_mode) == [(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1.0)]
+    after_speed = pilot.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0, 1, 191))
+    (target,) = [m for m in after_speed if m.get_type() == "SET_POSITION_TARGET_GLOBAL_INT"]
+    goal = geodetic_from_ned(GOAL[0], GOAL[1], 0.0, HOME)
+    assert (target.lat_int, target.lon_int) == (degE7_from_deg(goal.lat_deg), degE7_from_deg(goal.lon_deg))
+    records = pilot.service.take_records()
+    assert [r["command"] for r in records if r["kind"] == "ack"] == ["DO_SET_MODE GUIDED", "DO_CHANGE_SPEED 1"]
+    decisions = [r for r in records if r["kind"] == "decision"]
+    assert decisions and {"risk", "factors", "behaviour", "threats", "own"} <= set(decisions[-1])
+
+
+def test_stale_telemetry_degrades_and_holds(pilot):
+    approach(pilot, 1.0, 2.0)  # telemetry flowing, no threat yet; the last own state at 2.9 s
+    pilot.now = 5.5
+    pilot.send(heartbeat(mode=10))  # the autopilot is alive, its position stream is not
+    quiet = pilot.poll(6.2)
+    assert commands(quiet) == [(mavlink.MAV_CMD_DO_SET_MODE, 4.0)]
+    assert any("degraded: own-state telemetry stale" in m.text for m in quiet if m.get_type() == "STATUSTEXT")
+    assert pilot.service.degraded == "own-state telemetry stale"
+    heartbeats = [m for m in pilot.poll(7.2) if m.get_type() == "HEARTBEAT"]
+    assert heartbeats and heartbeats[-1].system_status == mavlink.MAV_STATE_CRITICAL
+
+
+def test_lost_heartbeat_degrades(pilot):
+    approach(pilot, 1.0, 2.9, heartbeats=True)
+    assert pilot.service.degraded is None
+    approach(pilot, 3.9, 3.5, heartbeats=False)  # positions keep coming, heartbeats stop at 3.0 s
+    assert pilot.service.degraded.startswith("autopilot heartbeat lost for 3.")
+
+
+def test_guardian_identifies_as_a_companion_computer(pilot):
+    (beat,) = [m for m in pilot.poll(5.0) if m.get_type() == "HEARTBEAT"]
+    assert (beat.type, beat.autopilot) == (mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID)
+    assert (beat.get_srcSystem(), beat.get_srcComponent()) == (1, 191)
+
+
+def test_garbage_bytes_are_counted_not_fatal(pilot):
+    pilot.service.receive(b"\xfd\x09garbage that is not mavlink" * 3, 1.0)
+    assert pilot.service.counters["bad_data"] >= 1
+    assert kinds(pilot.send(heartbeat(mode=10))) == []  # still parsing afterwards
