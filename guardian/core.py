@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,9 +32,11 @@ from guardian.events import (
 )
 from guardian.risk import Kinematics, RiskAssessment, RiskModel
 from guardian.threats import LatestReadings
-from guardian.tracking import Tracker
 from guardian.tracking.measurements import detection_position
 from guardian.trigger import DONE, END, State, Trigger
+
+if TYPE_CHECKING:
+    from guardian.tracking.tracker import Tracker
 
 #: Positions further than this from home are not a rover's or a nearby threat's (a corrupt value).
 MAX_RANGE_M = 100_000.0
@@ -54,7 +57,11 @@ class GuardianCore:
         self.trigger = Trigger(config.trigger)
         self.planner = BehaviourPlanner(config.behaviours, rng)
         # Where the threats are: Kalman-filtered tracks, or (the paper's perfect sensing) the latest readings.
-        self.threats: Tracker | LatestReadings = Tracker(config.tracking) if config.tracking.enabled else LatestReadings()
+        self.threats: Tracker | LatestReadings = LatestReadings()
+        if config.tracking.enabled:
+            from guardian.tracking.tracker import Tracker  # filterpy and scipy load only when tracking is on
+
+            self.threats = Tracker(config.tracking)
         self.own: OwnState | None = None
         self.goal: Vec2 | None = None
         self.refuges: tuple[Vec2, ...] = ()
@@ -86,7 +93,7 @@ class GuardianCore:
             self.threats.update(event)
             return []
         if isinstance(event, ThreatDetection):
-            if not isinstance(self.threats, Tracker):
+            if isinstance(self.threats, LatestReadings):
                 self.rejected["detection_without_tracking"] += 1  # anonymous: nothing to associate it with
             elif self.own is None:
                 self.rejected["detection_before_own_state"] += 1  # relative to a rover not yet located

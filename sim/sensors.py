@@ -44,6 +44,11 @@ def sources(config: SensingConfig) -> tuple[tuple[str, SourceConfig], ...]:
     return ((PRIMARY, config), *config.sources.items())
 
 
+def _perfect(config: SensingConfig) -> bool:
+    return not (config.sources or config.rate_hz or config.latency_s or config.dropout or config.position_sigma_m
+                or config.false_alarms_per_s or not config.identified)
+
+
 def threat_reading(
     truth: Vec3, t: float, first_reading_s: float, config: SourceConfig, rng: np.random.Generator
 ) -> Vec3 | None:
@@ -85,6 +90,8 @@ def sense(
     due time (so its period is rounded to steps of ``dt``); without one it
     samples every step.
     """
+    if _perfect(config):  # the paper's sensing: the truth, every step (and no generator draws)
+        return state, (() if t < first_reading_s else (SensorReading(t, PRIMARY, truth, True, rover),))
     named = sources(config)
     due_times = list(state.next_sample_t) or [t] * len(named)
     in_flight = list(state.in_flight)

@@ -100,14 +100,14 @@ class World:
     def observe(self, state: WorldState, rng: np.random.Generator | None = None) -> Observation:
         """What the rover knows in ``state``; the sensing itself happened in initial() or step()."""
         rover = state.rover
-        primary = [r.position for r in state.readings if r.source == PRIMARY]
+        primary = next((r.position for r in reversed(state.readings) if r.source == PRIMARY), None)
         return Observation(
             t=state.t,
             rover_position=(rover.n, rover.e, 0.0),
             rover_velocity=(rover.speed * math.cos(rover.heading), rover.speed * math.sin(rover.heading), 0.0),
             rover_heading_rad=rover.heading,
             battery_pct=self.battery_pct(state.t),
-            threat_position=primary[-1] if primary else None,
+            threat_position=primary,
             parcel_released=not rover.has_parcel,
             readings=state.readings,
         )
