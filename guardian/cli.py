@@ -33,31 +33,50 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     from tqdm import tqdm
 
     from guardian.plots import plot_campaign, plot_encounter
-    from sim.campaign import default_workers, load_campaign, run_campaign, run_encounter, specs, write_outputs, write_trace
+    from sim.campaign import (
+        default_workers, load_campaigns, run_campaign, run_encounter, specs, write_outputs, write_trace,
+        write_variant_outputs,
+    )
     from sim.metrics import PAPER_TABLES, format_tables
 
     try:
-        plan = load_campaign(config_path, sets=sets)
+        plans = load_campaigns(config_path, sets=sets)
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
     workers = workers or default_workers()
-    total = len(specs(plan))
+    total = sum(len(specs(plan)) for plan in plans)
+    runs = []
     with tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
-        results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
-    data = write_outputs(plan, results, wall_s, workers, out)
-    click.echo(format_tables(data["tables"]))
+        for plan in plans:
+            results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
+            runs.append((plan, results, wall_s))
+    if len(runs) == 1 and runs[0][0].variant is None:  # a plain campaign: the files as they always were
+        plan, results, wall_s = runs[0]
+        data = write_outputs(plan, results, wall_s, workers, out)
+        summaries = [data]
+        written = out / "encounters.csv"
+    else:  # [campaign.variants]: one set of tables per variant
+        data = write_variant_outputs(runs, workers, out)
+        summaries = list(data["variants"].values())
+        written = out / "encounters-<variant>.csv"
+    for (plan, _, _), summary in zip(runs, summaries):
+        if plan.variant is not None:
+            click.echo(f"== variant {plan.variant} ==")
+        click.echo(format_tables(summary["tables"]))
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
                f"with {workers} worker(s); paper numbers are out of 150 sets.")
-    click.echo(f"wrote {out / 'encounters.csv'} and {out / 'summary.json'}")
-    click.echo(f"plot: {plot_campaign(data, out / 'campaign.png', PAPER_TABLES)}")
-    for set_index in traces:
-        for mode in plan.modes:
-            for configuration in plan.configurations:
-                records: list[dict] = []
-                run_encounter(plan, set_index, mode, configuration, records)
-                log = out / "traces" / f"set{set_index:03d}-{mode}-{configuration}.jsonl"
-                write_trace(records, log)
-                click.echo(f"trace: {log}  plot: {plot_encounter(records, log.with_suffix('.png'))}")
+    click.echo(f"wrote {written} and {out / 'summary.json'}")
+    for (plan, _, _), summary in zip(runs, summaries):
+        suffix = "" if plan.variant is None else f"-{plan.variant}"
+        click.echo(f"plot: {plot_campaign(summary, out / f'campaign{suffix}.png', PAPER_TABLES)}")
+        for set_index in traces:
+            for mode in plan.modes:
+                for configuration in plan.configurations:
+                    records: list[dict] = []
+                    run_encounter(plan, set_index, mode, configuration, records)
+                    log = out / "traces" / f"set{set_index:03d}{suffix}-{mode}-{configuration}.jsonl"
+                    write_trace(records, log)
+                    click.echo(f"trace: {log}  plot: {plot_encounter(records, log.with_suffix('.png'))}")
 
 
 @main.command()
