@@ -68,6 +68,8 @@ class GuardianCore:
         self.assessment = RiskAssessment(start_t, 0.0, None, {})
         self.navigation: Intent | None = None  # the navigation intent last sent
         self.threat_positions: dict[str, Vec3] = {}  # as the last decision saw them
+        self.decided_t = start_t  # time of the last decision
+        self.uses_motion = config.risk.closing.enabled
         self.rejected: Counter[str] = Counter()  # why inputs were refused, by reason
 
     @property
@@ -124,7 +126,9 @@ class GuardianCore:
         self.threats.forget(self.risk.forget_stale(now))
         own = self.own.position
         positions = self.threat_positions = self.threats.positions(now)
-        velocities = self.threats.velocities(now)
+        self.decided_t = now
+        # Only the closing factor needs motion; skip the work for the paper's four.
+        velocities = self.threats.velocities(now) if self.uses_motion else {}
         for threat_id, position in positions.items():
             velocity = velocities.get(threat_id)
             motion = None if velocity is None else Kinematics(own, self.own.velocity, position, velocity)

@@ -12,6 +12,7 @@ same messages.
 
 from __future__ import annotations
 
+import zlib
 from collections import Counter
 
 import numpy as np
@@ -24,14 +25,27 @@ from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecod
 from guardian.mavlink.commander import CommandingConfig, RoverCommander
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
 from guardian.mavlink.units import Geodetic, geodetic_from_ned, ned_from_geodetic
+from guardian.tracking.prediction import predict_encounter
 
 SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SEVERITY_WARNING,
             "notice": mavlink.MAV_SEVERITY_NOTICE, "info": mavlink.MAV_SEVERITY_INFO}
 STATUSTEXT_LEN = 50
 HOME_REQUEST_PERIOD_S = 1.0
+MAX_REPORTED_S = 3600.0  # COLLISION.time_to_minimum_delta is a float; keep "never" finite for ground stations
+MOVING_RESPONSES = frozenset({Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE, Behaviour.AUTOTOMY})
 MAX_EXTRAPOLATION_S = 0.5
 WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+
+
+def collision_source(threat_id: str) -> tuple[int, int]:
+    """COLLISION's (src, id) for a threat: MAVLink system ids and ICAO addresses as numbers, others hashed."""
+    kind, _, key = threat_id.partition(":")
+    if kind == "adsb":
+        return mavlink.MAV_COLLISION_SRC_ADSB, int(key, 16) if key else 0
+    if kind == "mavlink" and key.isdigit():
+        return mavlink.MAV_COLLISION_SRC_MAVLINK_GPS_GLOBAL_INT, int(key)
+    return mavlink.MAV_COLLISION_SRC_MAVLINK_GPS_GLOBAL_INT, zlib.crc32(threat_id.encode())
 
 
 class GuardianService:
@@ -68,6 +82,7 @@ class GuardianService:
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
         self.next_heartbeat_at = 0.0
+        self.next_collision_at = 0.0
         self.next_home_request_at = 0.0
         self.behaviour = self.core.behaviour
         self.last_decision_t = 0.0
@@ -217,6 +232,9 @@ class GuardianService:
             self._send(download.poll(now))
             self._download_progress(name, was_active, now)
         self._check_health(now)
+        if now >= self.next_collision_at and self.core.threat_positions and self.core.own is not None:
+            self._send(self.collision_reports())
+            self.next_collision_at = now + self.config.daemon.link.collision_period_s
         self.commander.poll(now)
         self._flush_commander(now)
 
@@ -302,6 +320,31 @@ class GuardianService:
         if self.decoder.home is None:
             return None
         return geodetic_from_ned(target[0], target[1], 0.0, self.decoder.home)
+
+    def collision_reports(self) -> list:
+        """COLLISION (247) per threat in view: its level, and when and how close it will pass if nothing changes."""
+        core = self.core
+        own = core.own
+        velocities = core.threats.velocities(core.decided_t)
+        flee = self.config.trigger.thresholds.flee
+        capture = self.config.risk.closing.capture_radius_m
+        reports = []
+        for threat_id, position in core.threat_positions.items():
+            prediction = predict_encounter(own.position, own.velocity, position,
+                                           velocities.get(threat_id, (0.0, 0.0, 0.0)), capture)
+            factors = core.risk.threats.get(threat_id)
+            risk = sum(factors.weighted().values()) if factors is not None else 0.0
+            level = (mavlink.MAV_COLLISION_THREAT_LEVEL_HIGH if flee is not None and risk >= flee
+                     else mavlink.MAV_COLLISION_THREAT_LEVEL_LOW if risk > 0.0
+                     else mavlink.MAV_COLLISION_THREAT_LEVEL_NONE)
+            action = (mavlink.MAV_COLLISION_ACTION_MOVE_HORIZONTALLY if core.behaviour in MOVING_RESPONSES
+                      else mavlink.MAV_COLLISION_ACTION_HOVER if core.behaviour == Behaviour.THANATOSIS
+                      else mavlink.MAV_COLLISION_ACTION_REPORT)
+            source, number = collision_source(threat_id)
+            reports.append(mavlink.MAVLink_collision_message(
+                source, number, action, level, min(prediction.time_to_cpa_s, MAX_REPORTED_S),
+                abs(position[2] - own.position[2]), prediction.miss_distance_m))
+        return reports
 
     # ------------------------------------------------------------ output
 

@@ -25,8 +25,8 @@ class LatestReadings:
         return {threat_id: reading.position for threat_id, reading in self.readings.items()}
 
     def velocities(self, t: float) -> dict[str, Vec3]:
-        """None known: a reading is a position only (guardian/tracking.Tracker estimates velocity)."""
-        return {}
+        """The velocity each threat last reported of itself, where it did (GLOBAL_POSITION_INT, ADS-B)."""
+        return {tid: r.velocity for tid, r in self.readings.items() if r.velocity is not None}
 
     def forget(self, threat_ids: list[str]) -> None:
         for threat_id in threat_ids:

@@ -81,7 +81,9 @@ def approach(pilot, start_t, seconds, start_m=8.0, speed=0.5, heartbeats=True, u
         if heartbeats and k % 10 == 0:
             out += pilot.send(heartbeat(mode=pilot.mode))
         out += pilot.send(global_position(ms, 0.0, 0.0))
-        out += pilot.send(global_position(ms, max(0.2, start_m - speed * (t - start_t)), 0.0, down=-1.7), pilot.drone)
+        north = start_m - speed * (t - start_t)
+        moving = -speed if north > 0.2 else 0.0
+        out += pilot.send(global_position(ms, max(0.2, north), 0.0, down=-1.7, vn=moving), pilot.drone)
         out += pilot.poll(t)
         if until_command and commands(out):
             break

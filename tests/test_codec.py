@@ -5,10 +5,11 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.events import OwnState, ThreatPosition
+from guardian.events import OwnState, ThreatDetection, ThreatPosition
+from guardian.mavlink.units import degE7_from_deg, geodetic_from_ned, mm_from_m
 from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecoder
 
-from .mavlink_helpers import global_position, heartbeat, home_position, received
+from .mavlink_helpers import HOME, global_position, heartbeat, home_position, received
 
 
 def decoder_with_home(**kwargs):
@@ -82,7 +83,7 @@ def test_unknown_system_is_refused_when_threats_are_listed():
 def test_threat_before_any_autopilot_time_is_refused():
     decoder = decoder_with_home()
     assert decoder.decode(received(global_position(5_000, 1.0, 1.0), system=2)) == []
-    assert decoder.rejected["threat_before_autopilot_clock"] == 1
+    assert decoder.rejected["threat_position_before_autopilot_clock"] == 1
 
 
 def test_invalid_coordinates_are_refused_with_a_reason():
@@ -105,3 +106,39 @@ def test_clock_going_backwards_does_not_move_core_time_back():
 def test_ground_station_heartbeat_from_the_autopilot_ids_is_not_a_mode():
     decoder = TelemetryDecoder()
     assert decoder.decode(received(heartbeat(vehicle_type=mavlink.MAV_TYPE_GCS))) == []
+
+
+def test_adsb_remote_id_and_obstacle_reports_become_threat_events():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(5_000, 0.0, 0.0)))
+    place = geodetic_from_ned(10.0, -5.0, 0.0, HOME)
+    flags = (mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE | mavlink.ADSB_FLAGS_VALID_HEADING
+             | mavlink.ADSB_FLAGS_VALID_VELOCITY)
+    adsb = mavlink.MAVLink_adsb_vehicle_message(
+        0xABC123, degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg), 0, mm_from_m(HOME.alt_m + 30.0),
+        9000, 500, 0, b"DRONE1", 14, 1, flags, 0)
+    (event,) = decoder.decode(received(adsb, system=1, component=156))  # a receiver on our own vehicle
+    assert isinstance(event, ThreatPosition) and event.source == "adsb" and event.threat_id.startswith("adsb:")
+    assert event.position == pytest.approx((10.0, -5.0, -30.0), abs=0.05)
+    assert event.velocity == pytest.approx((0.0, 5.0, 0.0), abs=1e-6)  # heading 90 deg at 5 m/s
+    odid = mavlink.MAVLink_open_drone_id_location_message(
+        0, 0, [7] * 20, 2, 36100, 25500, 6300, degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg),
+        -1000.0, -1000.0, 0, -1000.0, 10, 0, 0, 0, 0.0, 0)  # direction, speed and altitude unknown
+    (event,) = decoder.decode(received(odid, system=2))
+    assert event.source == "remote_id" and event.velocity is None
+    assert event.position[:2] == pytest.approx((10.0, -5.0), abs=0.05)
+    obstacle = mavlink.MAVLink_obstacle_distance_3d_message(
+        5_000, 0, mavlink.MAV_FRAME_BODY_FRD, 65535, 3.0, 4.0, -1.0, 0.5, 30.0)
+    (detection,) = decoder.decode(received(obstacle, system=1, component=158))
+    assert isinstance(detection, ThreatDetection) and detection.offset == (3.0, 4.0, -1.0)
+
+
+def test_threat_reports_that_cannot_be_placed_are_counted():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(5_000, 0.0, 0.0)))
+    no_coords = mavlink.MAVLink_adsb_vehicle_message(1, 0, 0, 0, 0, 0, 0, 0, b"X", 0, 1, 0, 0)
+    assert decoder.decode(received(no_coords)) == []
+    out_of_range = mavlink.MAVLink_obstacle_distance_3d_message(5_000, 0, mavlink.MAV_FRAME_BODY_FRD, 1, 90.0, 0, 0,
+                                                                0.5, 30.0)
+    assert decoder.decode(received(out_of_range)) == []
+    assert decoder.rejected == {"adsb_vehicle_unusable": 1, "obstacle_distance_3d_unusable": 1}

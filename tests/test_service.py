@@ -73,3 +73,22 @@ def test_garbage_bytes_are_counted_not_fatal(pilot):
     pilot.service.receive(b"\xfd\x09garbage that is not mavlink" * 3, 1.0)
     assert pilot.service.counters["bad_data"] >= 1
     assert kinds(pilot.send(heartbeat(mode=10))) == []  # still parsing afterwards
+
+
+def test_collision_reports_each_threat_once_a_second_with_its_closest_approach(pilot):
+    sent = approach(pilot, 1.0, 6.0, start_m=10.0)  # 1.7 m up, closing at 0.5 m/s; no response yet
+    reports = [m for m in sent if m.get_type() == "COLLISION"]
+    assert 5 <= len(reports) <= 7
+    assert {(m.src, m.id) for m in reports} == {(mavlink.MAV_COLLISION_SRC_MAVLINK_GPS_GLOBAL_INT, 2)}
+    (now,) = pilot.service.collision_reports()
+    north = pilot.service.core.threat_positions["mavlink:2"][0]
+    assert north == pytest.approx(10.0 - 0.5 * 5.9, abs=0.02)  # where the last decision saw it
+    assert now.time_to_minimum_delta == pytest.approx(north / 0.5, abs=0.05)  # it will pass right overhead
+    assert now.horizontal_minimum_delta == pytest.approx(0.0, abs=0.05)
+    assert now.altitude_minimum_delta == pytest.approx(1.7, abs=0.05)
+    assert now.threat_level == mavlink.MAV_COLLISION_THREAT_LEVEL_LOW
+    flee = approach(pilot, 7.0, 16.0, start_m=7.0, until_command=True)
+    pilot.poll(pilot.now + 1.0)
+    levels = [m.threat_level for m in flee + pilot.read() if m.get_type() == "COLLISION"]
+    assert pilot.service.core.behaviour is Behaviour.FLEE
+    assert levels and levels[-1] == mavlink.MAV_COLLISION_THREAT_LEVEL_HIGH

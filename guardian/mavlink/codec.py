@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.events import Event, OwnState, ThreatPosition
+from guardian.events import Event, OwnState
+from guardian.tracking import measurements
 from guardian.mavlink.units import (
     Geodetic,
     deg_from_degE7,
@@ -28,6 +29,7 @@ from guardian.mavlink.units import (
     valid_lat_lon,
 )
 
+THREAT_SOURCES = frozenset({"ADSB_VEHICLE", "OPEN_DRONE_ID_LOCATION", "OBSTACLE_DISTANCE_3D"})
 UNKNOWN_HEADING_CDEG = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 UNKNOWN_BATTERY = -1  # BATTERY_STATUS / SYS_STATUS battery_remaining when unknown
 GCS_SYSTEM_ID = 255
@@ -80,6 +82,9 @@ class TelemetryDecoder:
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
             self.rejected["unparseable_or_unknown_message"] += 1
             return []
+        if kind in THREAT_SOURCES:
+            # Receivers and sensors: whoever forwards them (the autopilot, a peripheral), the threat is elsewhere.
+            return self._threat_source(kind, message)
         if system == self.own_system and message.get_srcComponent() == self.own_component:
             return self._from_autopilot(kind, message)
         return self._from_other(kind, system, message)
@@ -161,10 +166,44 @@ class TelemetryDecoder:
         if self.threat_systems is not None and system not in self.threat_systems:
             self.rejected["position_from_unknown_system"] += 1
             return []
+        if not self._ready("threat_position"):
+            return []
+        threat = measurements.from_global_position_int(
+            self.autopilot_t, system, message.lat, message.lon, message.alt, message.vx, message.vy, message.vz,
+            self.home)
+        return self._placed(threat, "threat_position")
+
+    def _threat_source(self, kind: str, message) -> list:
+        what = kind.lower()
+        if not self._ready(what):
+            return []
+        t = self.autopilot_t
+        if kind == "ADSB_VEHICLE":
+            event = measurements.from_adsb_vehicle(
+                t, message.ICAO_address, message.lat, message.lon, message.altitude, message.heading,
+                message.hor_velocity, message.ver_velocity, message.flags, self.home)
+        elif kind == "OPEN_DRONE_ID_LOCATION":
+            event = measurements.from_open_drone_id_location(
+                t, message.id_or_mac, message.latitude, message.longitude, message.altitude_geodetic,
+                message.direction, message.speed_horizontal, message.speed_vertical, message.horizontal_accuracy,
+                message.vertical_accuracy, self.home)
+        else:
+            event = measurements.from_obstacle_distance_3d(
+                t, message.frame, message.x, message.y, message.z, message.min_distance, message.max_distance,
+                message.obstacle_id)
+        return self._placed(event, what)
+
+    def _ready(self, what: str) -> bool:
         if self.autopilot_t is None:
-            self.rejected["threat_before_autopilot_clock"] += 1
+            self.rejected[f"{what}_before_autopilot_clock"] += 1
+            return False
+        if self.home is None:
+            self.rejected[f"{what}_before_home"] += 1
+            return False
+        return True
+
+    def _placed(self, event, what: str) -> list:
+        if event is None:
+            self.rejected[f"{what}_unusable"] += 1
             return []
-        local = self._local(message.lat, message.lon, message.alt, "threat_position")
-        if local is None:
-            return []
-        return [ThreatPosition(self.autopilot_t, f"mavlink:{system}", local, "mavlink")]
+        return [event]
