@@ -1,0 +1,125 @@
+"""guardian run and guardian sim as separate processes on 127.0.0.1: logs, degradation, signing, the demo."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from guardian.logs.decisions import read_decisions  # noqa: E402
+from guardian.logs.tlog import TlogReader  # noqa: E402
+from guardian.replay import behaviour_changes, commands_of, replay  # noqa: E402
+
+from guardian_procs import REPO, kinds, running_daemon, wait_for_records  # noqa: E402
+from mavsim_procs import running_sim  # noqa: E402
+
+PRESET = str(REPO / "config" / "paper-2017.toml")
+KEY = "677561726469616e2d746573742d6b65792d30313233343536373839616263646566"[:64]
+
+
+def loaded(records):
+    return bool(kinds(records, "mission")) and bool(kinds(records, "refuges"))
+
+
+def test_demo_runs_an_encounter_and_its_log_replays_to_the_same_decisions(tmp_path):
+    out, summary_path = tmp_path / "demo", tmp_path / "summary.json"
+    result = subprocess.run(
+        [sys.executable, "-m", "guardian.cli", "demo", "--out", str(out), "--json", str(summary_path)],
+        cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads(summary_path.read_text())
+    assert {"outcome", "end_time_s", "final_distance_m", "behaviours", "commands", "tlog", "decision_log"} <= set(summary)
+    assert summary["outcome"] == "goal"
+    assert [b["name"] for b in summary["behaviours"]] == ["flee"]
+    assert summary["commands"][0] == {"command": "DO_SET_MODE GUIDED", "sent_s": summary["behaviours"][0]["start_s"],
+                                      "ack": "ACCEPTED"}
+    assert "outcome:   goal" in result.stdout and "plot:" in result.stdout
+    assert summary["guardian_exit_status"] == 0  # SIGTERM is a clean stop
+
+    recorded, _ = read_decisions(summary["decision_log"])
+    assert recorded[-1]["kind"] == "stopped" and recorded[-1]["commands"]
+    config = next(r for r in recorded if r["kind"] == "config")
+    from guardian.config import GuardianConfig
+
+    same = replay((out / "guardian.tlog").read_bytes(), GuardianConfig.model_validate(config["config"]), config["seed"])
+    assert same.skipped == []
+    assert behaviour_changes(same.records) == behaviour_changes(recorded)
+    assert commands_of(same.records) == commands_of(recorded)
+    assert [r for r in same.records if r["kind"] == "decision"] == [r for r in recorded if r["kind"] == "decision"]
+
+    calm = tmp_path / "calm.toml"
+    calm.write_text("[trigger]\nenabled = ['flee']\n[trigger.thresholds]\nflee = 900\nprotean = 950\nrefuge = 990\n")
+    compared = subprocess.run([sys.executable, "-m", "guardian.cli", "replay", str(out / "guardian.tlog"),
+                               "--compare", str(calm)], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert compared.returncode == 0, compared.stderr
+    assert "difference(s)" in compared.stdout and "behaviour #1" in compared.stdout and "(none)" in compared.stdout
+
+
+def test_sigkill_leaves_both_logs_readable(tmp_path):
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--autostart", "--speed", "4", "--set", "3",
+                     "--config", PRESET) as sim:
+        with running_daemon(f"udpout:127.0.0.1:{sim.port('udpin')}", tmp_path, "--config", PRESET) as daemon:
+            wait_for_records(tmp_path, lambda r: len(kinds(r, "decision")) >= 40, 30, daemon)
+            daemon.send_signal(signal.SIGKILL)
+            daemon.wait(10)
+    reader = TlogReader((tmp_path / "guardian.tlog").read_bytes())
+    records = list(reader)
+    assert len(records) > 100
+    assert all("truncated" in s.reason for s in reader.skipped) and len(reader.skipped) <= 1
+    connection = mavutil.mavlink_connection(str(tmp_path / "guardian.tlog"))
+    seen = 0
+    while connection.recv_match(type="GLOBAL_POSITION_INT") is not None:
+        seen += 1
+    connection.close()
+    assert seen > 20
+    decisions, bad = read_decisions(tmp_path / "decisions.jsonl")
+    lines = (tmp_path / "decisions.jsonl").read_text().count("\n")
+    assert len(decisions) >= 40 and all(b.line > lines for b in bad)  # only a cut final line may be lost
+
+
+def test_stale_telemetry_degrades_holds_and_recovers(tmp_path):
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--autostart", "--speed", "1", "--set", "0") as sim:
+        with running_daemon(f"udpout:127.0.0.1:{sim.port('udpin')}", tmp_path) as daemon:
+            wait_for_records(tmp_path, lambda r: len(kinds(r, "decision")) >= 10, 20, daemon)
+            sim.proc.send_signal(signal.SIGSTOP)  # the autopilot goes quiet
+            try:
+                records = wait_for_records(tmp_path, lambda r: kinds(r, "degraded"), 8, daemon)
+            finally:
+                sim.proc.send_signal(signal.SIGCONT)
+            reason = kinds(records, "degraded")[0]["reason"]
+            assert "heartbeat lost" in reason or "stale" in reason
+            assert any(c["command"] == "DO_SET_MODE HOLD" for c in kinds(records, "command"))
+            records = wait_for_records(tmp_path, lambda r: kinds(r, "recovered"), 10, daemon)
+            texts = [r["text"] for r in kinds(records, "status")]
+            assert any(t.startswith("guardian: degraded:") for t in texts)
+            assert any("telemetry back" in t for t in texts)
+
+
+def test_signed_link_and_an_unsigned_spoof_from_a_third_process(tmp_path):
+    config = tmp_path / "signed.toml"
+    config.write_text(f'extends = "{PRESET}"\n[daemon.signing]\nkey_hex = "{KEY}"\nrequire_signed_telemetry = true\n')
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--listen", "udpin:127.0.0.1:0", "--signing-key", KEY,
+                     "--set", "0") as sim:
+        guardian_port, spoof_port = [int(e.rsplit(":", 1)[1]) for e in sim.endpoints]
+        with running_daemon(f"udpout:127.0.0.1:{guardian_port}", tmp_path, "--config", str(config)) as daemon:
+            wait_for_records(tmp_path, loaded, 20, daemon)  # the mission protocol ran signed, both ways
+            spoofer = mavutil.mavlink_connection(f"udpout:127.0.0.1:{spoof_port}", source_system=77)
+            try:
+                for attempt in range(3):
+                    spoofer.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, attempt,
+                                                  mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, 0, 0, 0, 0, 0)
+                    time.sleep(0.3)
+                ack = spoofer.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
+            finally:
+                spoofer.close()
+            assert ack is None  # refused, unanswered, as a signing autopilot does
+            records = wait_for_records(
+                tmp_path, lambda r: any("refused unsigned commands" in s["text"] for s in kinds(r, "status")), 10, daemon)
+            assert not any("someone else" in s["text"] for s in kinds(records, "status"))  # the mode did not change
+            assert kinds(records, "decision")  # and the guardian kept deciding on signed telemetry
