@@ -1,11 +1,18 @@
-"""Replay speed: messages per second through codec and decision core. Last line: one JSON object.
+"""Replay speed: messages per second through the tlog reader, codec and decision core. Last line: JSON.
 
     python bench/replay.py [--minutes 10] [--rate 10]
 
-Writes a synthetic .tlog in memory (an ArduPilot rover's heartbeat, home,
-own position and battery, and a drone that comes and goes, at --rate Hz each),
-then times `guardian.replay.replay` over it on one core. Target: at least
-40,000 messages per second.
+Two logs, built in memory, each replayed with `guardian.replay.replay` on one core:
+- ``msgs_per_s``: what an autopilot really streams, as the daemon logs it: the
+  bundled simulator's rover autopilot (heartbeat, GLOBAL_POSITION_INT,
+  LOCAL_POSITION_NED, ATTITUDE, SYS_STATUS, BATTERY_STATUS, GPS_RAW_INT,
+  VFR_HUD, HOME_POSITION, MISSION_CURRENT at its default rates) and the drone
+  (heartbeat, GLOBAL_POSITION_INT at 10 Hz), through the paper's encounter for
+  set 3 and then served on for the rest of --minutes. The messages guardian does
+  not use are checked, not decoded. Target: at least 40,000 per second.
+- ``relevant_msgs_per_s``: the worst case, a log of nothing but what guardian acts
+  on (own position, drone position at --rate Hz, heartbeat and battery at 1 Hz),
+  with a drone that sweeps in and out once a minute.
 """
 
 from __future__ import annotations
@@ -63,8 +70,45 @@ def synthetic_tlog(minutes: float, rate_hz: float) -> tuple[bytes, int]:
                                                           max(0, 100 - int(t / 60))), autopilot)
         put(t, position(t, 0.5 * math.sin(t / 20), 0.0, 0.0), autopilot)
         # A drone that sweeps in to 1 m and back out to 21 m once a minute.
-        put(t, position(t, 11.0 + 10.0 * math.cos(2 * math.pi * t / 60), 2.0, -1.7), drone)
+        put(t, position(t, 11.0 + 10.0 * math.cos(2 * math.pi * t / 60), 0.5, -1.7), drone)
     return handle.getvalue(), count
+
+
+def autopilot_tlog(minutes: float) -> tuple[bytes, int]:
+    """What the bundled simulator's autopilot and drone stream over ``minutes``, as a .tlog."""
+    import numpy as np
+
+    from sim.autopilot import RoverAutopilot, SimOptions
+    from sim.campaign import load_campaign
+    from sim.link import Codec
+    from sim.scenarios import generate
+    from sim.world import World
+
+    campaign = load_campaign(ROOT / "config/campaigns/paper.toml")
+    world = campaign.world_for("persistent").model_copy(update={"time_limit_s": 80.0})
+    autopilot = RoverAutopilot(World(world), generate(campaign.seed, 3, world), np.random.default_rng(3),
+                               SimOptions(autostart=True))
+    codec = Codec()
+    handle = io.BytesIO()
+    writer = TlogWriter(handle)
+    count = 0
+    now = 0.0
+    while now < minutes * 60:
+        now = round(now + 0.02, 6)
+        for out in autopilot.advance_to(now):
+            writer.write(T0_US + int(now * 1e6), codec.encode(out.msg, *out.src))
+            count += 1
+    return handle.getvalue(), count
+
+
+def timed_replay(data: bytes) -> tuple[float, object]:
+    best, result = None, None
+    for _ in range(3):  # best of three: the machine may be busy
+        started = time.perf_counter()
+        result = replay(data, GuardianConfig())
+        wall = time.perf_counter() - started
+        best = wall if best is None else min(best, wall)
+    return best, result
 
 
 def main() -> None:
@@ -72,15 +116,19 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--rate", type=float, default=10.0)
     args = parser.parse_args()
-    data, count = synthetic_tlog(args.minutes, args.rate)
-    started = time.perf_counter()
-    result = replay(data, GuardianConfig())
-    wall = time.perf_counter() - started
-    changes = len(result.behaviours())
-    print(f"{result.messages} messages ({count} written), {changes} behaviour changes, {wall:.2f} s", file=sys.stderr)
-    print(json.dumps({"messages": result.messages, "wall_s": round(wall, 3),
-                      "msgs_per_s": round(result.messages / wall), "behaviour_changes": changes,
-                      "log_minutes": args.minutes}))
+    realistic, written = autopilot_tlog(args.minutes)
+    wall, result = timed_replay(realistic)
+    relevant, relevant_written = synthetic_tlog(args.minutes, args.rate)
+    relevant_wall, relevant_result = timed_replay(relevant)
+    print(f"autopilot log: {result.messages} messages ({written} written), {len(result.behaviours())} behaviour "
+          f"changes, {wall:.2f} s; relevant-only log: {relevant_result.messages} messages in {relevant_wall:.2f} s",
+          file=sys.stderr)
+    print(json.dumps({
+        "messages": result.messages, "wall_s": round(wall, 3), "msgs_per_s": round(result.messages / wall),
+        "behaviour_changes": len(result.behaviours()), "skipped": len(result.skipped),
+        "relevant_messages": relevant_result.messages,
+        "relevant_msgs_per_s": round(relevant_result.messages / relevant_wall), "log_minutes": args.minutes,
+    }))
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import numpy as np
 from guardian.config import GuardianConfig
 from guardian.logs.decisions import read_decisions
 from guardian.logs.tlog import Skipped, TlogReader
+from guardian.mavlink.codec import WANTED_MESSAGE_IDS
 from guardian.service import GuardianService
 
 POLL_PERIOD_S = 0.05  # the daemon's timer
@@ -63,7 +64,7 @@ def recorded_config(log_dir: Path) -> tuple[GuardianConfig, int] | None:
 def replay(data: bytes, config: GuardianConfig, seed: int = 0) -> ReplayResult:
     service = GuardianService(config, np.random.default_rng(seed))
     guardian = (config.daemon.link.system_id, config.daemon.link.component_id)
-    reader = TlogReader(data)
+    reader = TlogReader(data, decode=WANTED_MESSAGE_IDS)
     result = ReplayResult()
     next_poll: float | None = None
     for record in reader:
@@ -73,11 +74,11 @@ def replay(data: bytes, config: GuardianConfig, seed: int = 0) -> ReplayResult:
         while next_poll <= now:  # the daemon's timer, on the log's clock
             service.poll(next_poll)
             next_poll += POLL_PERIOD_S
-        message = record.message
-        if (message.get_srcSystem(), message.get_srcComponent()) != guardian:
-            # The reader has decoded and checked the packet already; parsing it again would only cost time.
-            service.handle_message(message, now)
+        if (record.system, record.component) != guardian:
             result.messages += 1
+            if record.message is not None:
+                # The reader has decoded and checked the packet already; parsing it again would only cost time.
+                service.handle_message(record.message, now)
         service.take_outgoing()
         result.records.extend(service.take_records())
     result.skipped = reader.skipped

@@ -137,3 +137,15 @@ def test_decision_log_refuses_non_finite_numbers(tmp_path):
         log.write({"risk": float("nan")})
     log.close()
     assert json.loads((tmp_path / "d.jsonl").read_text() or "{}") == {}
+
+
+def test_packets_not_decoded_are_still_checked():
+    frames = packets()
+    data = bytearray(tlog_bytes(frames))
+    data[offsets(frames)[2] + TIMESTAMP.size + 14] ^= 0x5A
+    reader = TlogReader(bytes(data), decode=frozenset())  # decode nothing, check everything
+    records = list(reader)
+    assert [r.message for r in records] == [None] * 4
+    assert [(r.msg_id, r.system, r.component) for r in records][0] == (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 1, 1)
+    assert [s.offset for s in reader.skipped] == [offsets(frames)[2]]
+    assert "bad checksum" in reader.skipped[0].reason

@@ -36,7 +36,10 @@ class Record:
     offset: int  # byte offset of the record's timestamp in the file
     timestamp_us: int
     packet: bytes
-    message: object  # the decoded pymavlink message
+    message: object | None  # the decoded pymavlink message; None for a checked packet nobody asked to decode
+    msg_id: int
+    system: int
+    component: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,11 +61,33 @@ def packet_length(buffer: bytes, start: int) -> int | None:
     return None
 
 
-class TlogReader:
-    """Iterate the good records of a .tlog held in memory; ``skipped`` lists what was not good."""
+def header_ids(packet: bytes) -> tuple[int, int, int]:
+    """(message id, system id, component id) from a packet's header."""
+    if packet[0] == V2_MAGIC:
+        return packet[7] | packet[8] << 8 | packet[9] << 16, packet[5], packet[6]
+    return packet[5], packet[3], packet[4]
 
-    def __init__(self, data: bytes):
+
+def crc_ok(packet: bytes, msg_id: int) -> bool:
+    """The packet's X.25 checksum, with its message's CRC_EXTRA, as MAVLink defines it."""
+    signature = SIGNATURE_LEN if packet[0] == V2_MAGIC and packet[2] & SIGNED_FLAG else 0
+    end = len(packet) - 2 - signature
+    crc = mavlink.x25crc(packet[1:end])
+    crc.accumulate(bytes((mavlink.mavlink_map[msg_id].crc_extra,)))
+    return crc.crc == (packet[end] | packet[end + 1] << 8)
+
+
+class TlogReader:
+    """Iterate the good records of a .tlog held in memory; ``skipped`` lists what was not good.
+
+    ``decode`` names the message ids worth decoding; the others are only
+    checked (length, id, checksum) and come with ``message = None``, which
+    makes reading a full autopilot log several times cheaper. None decodes all.
+    """
+
+    def __init__(self, data: bytes, decode: frozenset[int] | None = None):
         self.data = data
+        self.decode = decode
         self.skipped: list[Skipped] = []
         self._decoder = mavlink.MAVLink(None)
         self._decoder.robust_parsing = True
@@ -91,19 +116,28 @@ class TlogReader:
                 self.skipped.append(Skipped(offset, f"truncated record: packet needs {length} bytes, {len(data) - start} left"))
                 return
             packet = data[start : start + length]
-            try:
-                message = self._decoder.decode(bytearray(packet))
-            except mavlink.MAVError as error:
-                self.skipped.append(Skipped(offset, f"corrupt packet: {error}"))
+            msg_id, system, component = header_ids(packet)
+            message = None
+            if msg_id not in mavlink.mavlink_map:
+                self.skipped.append(Skipped(offset, f"unknown message id {msg_id}"))
+                offset = start + length
+                continue
+            if self.decode is None or msg_id in self.decode:
+                try:
+                    message = self._decoder.decode(bytearray(packet))
+                except mavlink.MAVError as error:
+                    self.skipped.append(Skipped(offset, f"corrupt packet: {error}"))
+                    offset = self._resync(offset + 1, last_us)
+                    continue
+            elif not crc_ok(packet, msg_id):
+                self.skipped.append(Skipped(offset, f"corrupt packet: bad checksum in message id {msg_id}"))
                 offset = self._resync(offset + 1, last_us)
                 continue
-            if isinstance(message, mavlink.MAVLink_unknown):
-                self.skipped.append(Skipped(offset, f"unknown message id {_message_id(packet)}"))
-            elif last_us is not None and timestamp_us < last_us:
+            if last_us is not None and timestamp_us < last_us:
                 self.skipped.append(Skipped(offset, f"timestamp goes backwards by {last_us - timestamp_us} us"))
             else:
                 last_us = timestamp_us
-                yield Record(offset, timestamp_us, bytes(packet), message)
+                yield Record(offset, timestamp_us, packet, message, msg_id, system, component)
             offset = start + length
 
     def _resync(self, offset: int, last_us: int | None) -> int:
@@ -129,12 +163,6 @@ class TlogReader:
         except mavlink.MAVError:
             return False
         return True
-
-
-def _message_id(packet: bytes) -> int:
-    if packet[0] == V2_MAGIC:
-        return packet[7] | packet[8] << 8 | packet[9] << 16
-    return packet[5]
 
 
 class TlogWriter:

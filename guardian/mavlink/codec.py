@@ -30,6 +30,12 @@ from guardian.mavlink.units import (
 )
 
 THREAT_SOURCES = frozenset({"ADSB_VEHICLE", "OPEN_DRONE_ID_LOCATION", "OBSTACLE_DISTANCE_3D"})
+LINK_MESSAGES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_INT",
+                           "MISSION_REQUEST", "STATUSTEXT"})
+#: Every message the decoder acts on; anything else it drops unread (replay need not decode it).
+WANTED_MESSAGES = THREAT_SOURCES | LINK_MESSAGES | {
+    "HEARTBEAT", "HOME_POSITION", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS", "MISSION_CURRENT"}
+WANTED_MESSAGE_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in WANTED_MESSAGES)
 UNKNOWN_HEADING_CDEG = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 UNKNOWN_BATTERY = -1  # BATTERY_STATUS / SYS_STATUS battery_remaining when unknown
 GCS_SYSTEM_ID = 255
@@ -110,8 +116,7 @@ class TelemetryDecoder:
             return []
         if kind == "MISSION_CURRENT":
             return [MissionState(int(message.seq), int(getattr(message, "total", 0) or 0))]
-        if kind in ("COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_INT",
-                    "MISSION_REQUEST", "STATUSTEXT"):
+        if kind in LINK_MESSAGES:
             return [message]
         return []
 
