@@ -17,6 +17,10 @@ the daemon as a separate process.
    between two own states is acted on at the next one (at most one sample
    period later, 20 ms here; 1 s with the paper's windows). Every command is
    acknowledged at once.
+3. Floor: the same steady traffic sent to a bare asyncio UDP receiver that
+   does nothing with it (``floor_cpu_percent``): what the machine charges any
+   Python process for waking up on 100 datagrams a second, so the guardian's
+   own share is ``cpu_percent - floor_cpu_percent``.
 Targets: p99 <= 2 ms, CPU <= 2 % of a core, RSS <= 80 MB.
 """
 
@@ -70,6 +74,7 @@ class FakeVehicles:
         self.autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.drone = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
         self.reader = mavlink.MAVLink(None)
+        self.reader.robust_parsing = True
         self.mode = 10
         self.start = time.monotonic()
 
@@ -139,6 +144,43 @@ def proc_peak_rss_mb(pid: int) -> float:
     return float("nan")
 
 
+BARE_RECEIVER = """
+import asyncio, socket, sys
+class Sink(asyncio.DatagramProtocol):
+    def connection_made(self, transport):
+        transport.sendto(b"hello")  # so the sender learns where it is, as from the daemon's heartbeat
+    def datagram_received(self, data, addr):
+        pass
+async def main():
+    loop = asyncio.get_running_loop()
+    await loop.create_datagram_endpoint(Sink, remote_addr=("127.0.0.1", int(sys.argv[1])))
+    while True:
+        await asyncio.sleep(0.1)
+asyncio.run(main())
+"""
+
+
+def floor_cpu_percent(sock: socket.socket, seconds: float) -> float:
+    receiver = subprocess.Popen([sys.executable, "-c", BARE_RECEIVER, str(sock.getsockname()[1])])
+    try:
+        vehicles = FakeVehicles(sock)
+        vehicles.answer(1.0)
+        period = 1.0 / RATE_HZ
+        cpu_start, wall_start = proc_cpu_s(receiver.pid), time.monotonic()
+        k = 0
+        while time.monotonic() - wall_start < seconds:
+            if k % RATE_HZ == 0:
+                vehicles.heartbeat()
+            vehicles.position(30.0, 0.0, -1.7, vehicles.drone)
+            vehicles.position(0.0, 0.0, 0.0)
+            vehicles.answer(period)
+            k += 1
+        return 100.0 * (proc_cpu_s(receiver.pid) - cpu_start) / (time.monotonic() - wall_start)
+    finally:
+        receiver.terminate()
+        receiver.wait(10)
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
@@ -169,6 +211,7 @@ def main() -> None:
             except subprocess.TimeoutExpired:
                 daemon.kill()
                 daemon.wait()
+    result["floor_cpu_percent"] = round(floor_cpu_percent(sock, args.steady_s), 2)
     print(json.dumps(result))
 
 

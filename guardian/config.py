@@ -301,6 +301,8 @@ class DaemonConfig(Frozen):
     commands: CommandConfig = CommandConfig()
     safety: SafetyConfig = SafetyConfig()
     signing: SigningConfig = SigningConfig()
+    # Decision records: every change (risk re-scored, behaviour, intents), else one per this period.
+    decision_log_period_s: float = Field(0.2, ge=0)
     goal: LatLon | None = None  # overrides the mission's last waypoint
     refuges: tuple[LatLon, ...] | None = None  # override the rally points
 

@@ -19,9 +19,8 @@ from guardian.config import GuardianConfig
 from guardian.logs.decisions import read_decisions
 from guardian.logs.tlog import Skipped, TlogReader
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS
-from guardian.service import GuardianService
+from guardian.service import POLL_PERIOD_S, GuardianService
 
-POLL_PERIOD_S = 0.05  # the daemon's timer
 
 
 @dataclass

@@ -23,6 +23,7 @@ from guardian.core import GuardianCore
 from guardian.events import Behaviour, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
 from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecoder
 from guardian.mavlink.commander import CommandingConfig, RoverCommander
+from guardian.mavlink.framing import Framer
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
 from guardian.mavlink.units import Geodetic, geodetic_from_ned, ned_from_geodetic
 from guardian.tracking.prediction import predict_encounter
@@ -31,6 +32,8 @@ SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SE
             "notice": mavlink.MAV_SEVERITY_NOTICE, "info": mavlink.MAV_SEVERITY_INFO}
 STATUSTEXT_LEN = 50
 HOME_REQUEST_PERIOD_S = 1.0
+#: How often the shell lets time pass (poll); replay steps the log's clock by the same period.
+POLL_PERIOD_S = 0.1
 MAX_REPORTED_S = 3600.0  # COLLISION.time_to_minimum_delta is a float; keep "never" finite for ground stations
 MOVING_RESPONSES = frozenset({Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE, Behaviour.AUTOTOMY})
 MAX_EXTRAPOLATION_S = 0.5
@@ -54,7 +57,7 @@ class GuardianService:
         self.config = config
         link = daemon.link
         self.mav = mavlink.MAVLink(None, srcSystem=link.system_id, srcComponent=link.component_id)
-        self.mav.robust_parsing = True
+        self.framer = Framer()
         if daemon.signing.key is not None:
             self._setup_signing(signing_timestamp)
         self.decoder = TelemetryDecoder(
@@ -86,6 +89,7 @@ class GuardianService:
         self.next_home_request_at = 0.0
         self.behaviour = self.core.behaviour
         self.last_decision_t = 0.0
+        self.last_record_t = float("-inf")
         self._commands_logged = 0
 
     def _setup_signing(self, timestamp: int) -> None:
@@ -102,13 +106,25 @@ class GuardianService:
         """Parse link bytes; returns the complete packets that were read (for the telemetry log)."""
         packets: list[bytes] = []
         rejected_before = self.mav.signing.reject_count
-        for message in self.mav.parse_buffer(data) or []:
-            if message.get_type() == "BAD_DATA":
+        garbage_before = self.framer.garbage_bytes
+        queue = self.framer.feed(data)
+        while queue:
+            packet = queue.pop(0)
+            try:
+                message = self.mav.decode(bytearray(packet))
+            except mavlink.MAVError as error:
+                if "signature" not in str(error):
+                    queue = self.framer.resync(packet) + queue
                 self.counters["bad_data"] += 1
                 continue
-            packets.append(bytes(message.get_msgbuf()))
+            if isinstance(message, mavlink.MAVLink_unknown):
+                self.counters["unknown_message_id"] += 1
+                continue
+            packets.append(packet)
             self.counters["received"] += 1
             self.handle_message(message, now)
+        if self.framer.garbage_bytes != garbage_before:
+            self.counters["garbage_bytes"] += self.framer.garbage_bytes - garbage_before
         refused = self.mav.signing.reject_count - rejected_before
         if refused:
             self.counters["unsigned_or_badly_signed"] += refused
@@ -195,13 +211,17 @@ class GuardianService:
 
     def _decide(self, event: OwnState | Tick, now: float) -> None:
         self.last_decision_t = max(self.last_decision_t, event.t)
+        assessment_before = self.core.assessment
         intents = self.core.handle(event, event.t)
         behaviour = self.core.behaviour
-        if isinstance(event, OwnState) or intents or behaviour != self.behaviour:
-            # One record per own-state cycle, plus any threat-driven decision that changed something.
+        rescored = self.core.assessment.contributions is not assessment_before.contributions
+        due = event.t - self.last_record_t >= self.config.daemon.decision_log_period_s - 1e-9
+        if intents or behaviour != self.behaviour or rescored or (isinstance(event, OwnState) and due):
+            # A record whenever anything changed, and otherwise at the log period (paths for the plots).
             record = self.core.record(event.t, intents)
             record["link_t"] = now
             self.records.append(record)
+            self.last_record_t = event.t
         if behaviour != self.behaviour:
             self._behaviour_changed(behaviour, now)
         if intents and self.degraded is None:

@@ -149,3 +149,15 @@ def test_packets_not_decoded_are_still_checked():
     assert [(r.msg_id, r.system, r.component) for r in records][0] == (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 1, 1)
     assert [s.offset for s in reader.skipped] == [offsets(frames)[2]]
     assert "bad checksum" in reader.skipped[0].reason
+
+
+def test_framer_cuts_packets_across_chunks_and_skips_garbage():
+    from guardian.mavlink.framing import Framer
+
+    frames = packets(3)
+    stream = b"junk" + frames[0] + frames[1] + frames[2]
+    framer = Framer()
+    got = []
+    for start in range(0, len(stream), 7):  # seven-byte chunks, as a TCP stream may deliver them
+        got += framer.feed(stream[start:start + 7])
+    assert got == frames and framer.garbage_bytes == 4 and framer.pending == b""

@@ -71,7 +71,9 @@ def test_guardian_identifies_as_a_companion_computer(pilot):
 
 def test_garbage_bytes_are_counted_not_fatal(pilot):
     pilot.service.receive(b"\xfd\x09garbage that is not mavlink" * 3, 1.0)
-    assert pilot.service.counters["bad_data"] >= 1
+    counters = pilot.service.counters
+    assert counters["garbage_bytes"] > 0 and counters["bad_data"] + counters["unknown_message_id"] >= 1
+    assert counters["received"] > 0  # what came before still counts
     assert kinds(pilot.send(heartbeat(mode=10))) == []  # still parsing afterwards
 
 

@@ -3,7 +3,7 @@
 Bytes from the links go to the service with the loop's monotonic time; the
 service's packets go back out on the autopilot link; every packet received
 or sent is appended to the .tlog and every record to the decision log, each
-written and flushed as it happens. A 50 ms timer lets time pass (heartbeats,
+written and flushed as it happens. A 100 ms timer lets time pass (heartbeats,
 retries, staleness).
 
 Stopping: SIGINT or SIGTERM ends the loop cleanly. If the guardian holds the
@@ -30,10 +30,9 @@ from guardian.daemon.transport import open_link
 from guardian.events import ResumeTask
 from guardian.logs.decisions import DecisionLog
 from guardian.logs.tlog import TlogWriter
-from guardian.service import GuardianService
+from guardian.service import POLL_PERIOD_S, GuardianService
 
 log = logging.getLogger("guardian.daemon")
-POLL_PERIOD_S = 0.05  # retries are 0.5 s apart; finer polling only costs CPU
 SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
 
 
@@ -131,10 +130,8 @@ class Daemon:
                 except Exception as error:
                     self._fail(error)
                     break
-                try:
-                    await asyncio.wait_for(self.stopping.wait(), POLL_PERIOD_S)
-                except asyncio.TimeoutError:
-                    pass
+                # A plain sleep: waiting on the event with a timeout costs a task per tick.
+                await asyncio.sleep(POLL_PERIOD_S)
             if self.failure is None:
                 await self._hand_back()
         finally:

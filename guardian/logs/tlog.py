@@ -21,12 +21,9 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from guardian.mavlink.framing import SIGNATURE_LEN, SIGNED_FLAG, V1_MAGIC, V2_MAGIC, packet_length
+
 TIMESTAMP = struct.Struct(">Q")
-V1_MAGIC, V2_MAGIC = 0xFE, 0xFD
-V1_OVERHEAD = 8  # magic, len, seq, sysid, compid, msgid, crc(2)
-V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sysid, compid, msgid(3), crc(2)
-SIGNATURE_LEN = 13
-SIGNED_FLAG = 0x01
 #: How far apart two neighbouring records' clocks may plausibly be when resynchronising (1 day).
 RESYNC_WINDOW_US = 86_400_000_000
 
@@ -46,19 +43,6 @@ class Record:
 class Skipped:
     offset: int
     reason: str
-
-
-def packet_length(buffer: bytes, start: int) -> int | None:
-    """Length of the MAVLink packet starting at ``start``, from its header; None if not a packet start."""
-    if start >= len(buffer):
-        return None
-    magic = buffer[start]
-    if magic == V2_MAGIC and start + 3 <= len(buffer):
-        signed = buffer[start + 2] & SIGNED_FLAG
-        return V2_OVERHEAD + buffer[start + 1] + (SIGNATURE_LEN if signed else 0)
-    if magic == V1_MAGIC and start + 2 <= len(buffer):
-        return V1_OVERHEAD + buffer[start + 1]
-    return None
 
 
 def header_ids(packet: bytes) -> tuple[int, int, int]:

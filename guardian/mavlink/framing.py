@@ -1,0 +1,62 @@
+"""Cutting a byte stream into MAVLink packets by their headers, sans-I/O.
+
+A packet's length is in its header (v1: 0xFE, len; v2: 0xFD, len, flags with
+the signed bit), so packets are cut without pymavlink's byte-by-byte parser;
+each is then decoded (CRC, signature) by pymavlink's ``MAVLink.decode``.
+Bytes that do not start a packet are dropped one at a time and counted.
+"""
+
+from __future__ import annotations
+
+V1_MAGIC, V2_MAGIC = 0xFE, 0xFD
+V1_OVERHEAD = 8  # magic, len, seq, sysid, compid, msgid, crc(2)
+V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sysid, compid, msgid(3), crc(2)
+SIGNATURE_LEN = 13
+SIGNED_FLAG = 0x01
+MAGICS = bytes((V1_MAGIC, V2_MAGIC))
+
+
+def packet_length(buffer: bytes, start: int) -> int | None:
+    """Length of the MAVLink packet starting at ``start``, from its header; None if not (yet) known."""
+    if start >= len(buffer):
+        return None
+    magic = buffer[start]
+    if magic == V2_MAGIC and start + 3 <= len(buffer):
+        signed = buffer[start + 2] & SIGNED_FLAG
+        return V2_OVERHEAD + buffer[start + 1] + (SIGNATURE_LEN if signed else 0)
+    if magic == V1_MAGIC and start + 2 <= len(buffer):
+        return V1_OVERHEAD + buffer[start + 1]
+    return None
+
+
+class Framer:
+    """Feed it link bytes in any chunks; it hands back whole packets, keeping a partial one for later."""
+
+    def __init__(self) -> None:
+        self.pending = b""
+        self.garbage_bytes = 0
+
+    def feed(self, data: bytes) -> list[bytes]:
+        buffer = self.pending + data if self.pending else data
+        packets: list[bytes] = []
+        at = 0
+        while at < len(buffer):
+            if buffer[at] not in MAGICS:
+                next_magic = min((i for i in (buffer.find(b"\xfd", at), buffer.find(b"\xfe", at)) if i >= 0),
+                                 default=len(buffer))
+                self.garbage_bytes += next_magic - at
+                at = next_magic
+                continue
+            length = packet_length(buffer, at)
+            if length is None or at + length > len(buffer):
+                break  # the rest of this packet has not arrived yet
+            packets.append(buffer[at : at + length])
+            at += length
+        self.pending = buffer[at:]
+        return packets
+
+    def resync(self, packet: bytes) -> list[bytes]:
+        """A packet that failed to decode: its magic byte was probably not one; retry from the next byte."""
+        self.garbage_bytes += 1
+        rest, self.pending = self.pending, b""
+        return self.feed(packet[1:] + rest)
