@@ -21,9 +21,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from guardian.config import GuardianConfig, LatLon
 from guardian.core import GuardianCore
 from guardian.events import Behaviour, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
-from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecoder
+from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
 from guardian.mavlink.commander import CommandingConfig, RoverCommander
-from guardian.mavlink.framing import Framer
+from guardian.mavlink.framing import Framer, crc_ok, header_ids
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
 from guardian.mavlink.units import Geodetic, geodetic_from_ned, ned_from_geodetic
 from guardian.tracking.prediction import predict_encounter
@@ -58,6 +58,8 @@ class GuardianService:
         link = daemon.link
         self.mav = mavlink.MAVLink(None, srcSystem=link.system_id, srcComponent=link.component_id)
         self.framer = Framer()
+        # With signed telemetry required every packet must go through pymavlink's signature check.
+        self.skip_unwanted = not (daemon.signing.key is not None and daemon.signing.require_signed_telemetry)
         if daemon.signing.key is not None:
             self._setup_signing(signing_timestamp)
         self.decoder = TelemetryDecoder(
@@ -110,6 +112,16 @@ class GuardianService:
         queue = self.framer.feed(data)
         while queue:
             packet = queue.pop(0)
+            msg_id = header_ids(packet)[0]
+            if self.skip_unwanted and msg_id not in WANTED_MESSAGE_IDS and msg_id in mavlink.mavlink_map:
+                # Streams guardian does not use (ATTITUDE, VFR_HUD, ...): checked and logged, not decoded.
+                if crc_ok(packet, msg_id):
+                    packets.append(packet)
+                    self.counters["received"] += 1
+                else:
+                    queue = self.framer.resync(packet) + queue
+                    self.counters["bad_data"] += 1
+                continue
             try:
                 message = self.mav.decode(bytearray(packet))
             except mavlink.MAVError as error:

@@ -21,7 +21,7 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.mavlink.framing import SIGNATURE_LEN, SIGNED_FLAG, V1_MAGIC, V2_MAGIC, packet_length
+from guardian.mavlink.framing import V1_MAGIC, V2_MAGIC, crc_ok, header_ids, packet_length
 
 TIMESTAMP = struct.Struct(">Q")
 #: How far apart two neighbouring records' clocks may plausibly be when resynchronising (1 day).
@@ -43,22 +43,6 @@ class Record:
 class Skipped:
     offset: int
     reason: str
-
-
-def header_ids(packet: bytes) -> tuple[int, int, int]:
-    """(message id, system id, component id) from a packet's header."""
-    if packet[0] == V2_MAGIC:
-        return packet[7] | packet[8] << 8 | packet[9] << 16, packet[5], packet[6]
-    return packet[5], packet[3], packet[4]
-
-
-def crc_ok(packet: bytes, msg_id: int) -> bool:
-    """The packet's X.25 checksum, with its message's CRC_EXTRA, as MAVLink defines it."""
-    signature = SIGNATURE_LEN if packet[0] == V2_MAGIC and packet[2] & SIGNED_FLAG else 0
-    end = len(packet) - 2 - signature
-    crc = mavlink.x25crc(packet[1:end])
-    crc.accumulate(bytes((mavlink.mavlink_map[msg_id].crc_extra,)))
-    return crc.crc == (packet[end] | packet[end + 1] << 8)
 
 
 class TlogReader:

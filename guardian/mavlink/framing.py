@@ -8,6 +8,8 @@ Bytes that do not start a packet are dropped one at a time and counted.
 
 from __future__ import annotations
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 V1_MAGIC, V2_MAGIC = 0xFE, 0xFD
 V1_OVERHEAD = 8  # magic, len, seq, sysid, compid, msgid, crc(2)
 V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sysid, compid, msgid(3), crc(2)
@@ -27,6 +29,22 @@ def packet_length(buffer: bytes, start: int) -> int | None:
     if magic == V1_MAGIC and start + 2 <= len(buffer):
         return V1_OVERHEAD + buffer[start + 1]
     return None
+
+
+def header_ids(packet: bytes) -> tuple[int, int, int]:
+    """(message id, system id, component id) from a packet's header."""
+    if packet[0] == V2_MAGIC:
+        return packet[7] | packet[8] << 8 | packet[9] << 16, packet[5], packet[6]
+    return packet[5], packet[3], packet[4]
+
+
+def crc_ok(packet: bytes, msg_id: int) -> bool:
+    """The packet's X.25 checksum, with its message's CRC_EXTRA, as MAVLink defines it."""
+    signature = SIGNATURE_LEN if packet[0] == V2_MAGIC and packet[2] & SIGNED_FLAG else 0
+    end = len(packet) - 2 - signature
+    crc = mavlink.x25crc(packet[1:end])
+    crc.accumulate(bytes((mavlink.mavlink_map[msg_id].crc_extra,)))
+    return crc.crc == (packet[end] | packet[end + 1] << 8)
 
 
 class Framer:
