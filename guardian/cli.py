@@ -218,27 +218,53 @@ def plot() -> None:
 
 @plot.command("encounter")
 @click.argument("source", type=click.Path(exists=True, path_type=Path))
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="For a .tlog: replay it with this preset [default: as recorded beside it].")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="PNG to write [default: beside the log, .png].")
-def plot_encounter_command(source: Path, out: Path | None) -> None:
-    """Paths and risk timeline of one encounter, from a decision log (.jsonl) or a directory holding one."""
-    from guardian.logs.decisions import read_decisions
+def plot_encounter_command(source: Path, config_path: Path | None, out: Path | None) -> None:
+    """Paths and risk timeline of one encounter: a decision log (.jsonl), a telemetry log (.tlog), or a directory of them."""
     from guardian.plots import plot_encounter
 
-    logs = sorted(source.glob("*.jsonl")) if source.is_dir() else [source]
+    if source.is_dir():
+        logs = sorted(source.glob("*.jsonl")) or sorted(source.glob("*.tlog"))
+    else:
+        logs = [source]
     if not logs:
-        raise click.ClickException(f"{source}: no decision log (*.jsonl) in this directory")
+        raise click.ClickException(f"{source}: no decision log (*.jsonl) or telemetry log (*.tlog) here")
     if out is not None and len(logs) > 1:
         raise click.ClickException(f"{source}: holds {len(logs)} logs; name one, or drop --out")
     for log in logs:
-        records, bad = read_decisions(log)
-        for line in bad:
-            click.echo(f"{log}:{line.line}: skipped: {line.reason}", err=True)
+        records = _tlog_decisions(log, config_path) if log.suffix == ".tlog" else _read_log(log)
         try:
             written = plot_encounter(records, out or log.with_suffix(".png"))
         except ValueError as error:
             raise click.ClickException(f"{log}: {error}") from None
         click.echo(f"plot: {written}")
+
+
+def _read_log(log: Path) -> list[dict]:
+    from guardian.logs.decisions import read_decisions
+
+    records, bad = read_decisions(log)
+    for line in bad:
+        click.echo(f"{log}:{line.line}: skipped: {line.reason}", err=True)
+    return records
+
+
+def _tlog_decisions(log: Path, config_path: Path | None) -> list[dict]:
+    """A telemetry log's decisions, by replaying it (any .tlog: guardian's, MAVProxy's, QGroundControl's)."""
+    from guardian.replay import recorded_config, replay as replay_log
+
+    seed = 0
+    if config_path is None and (recorded := recorded_config(log.parent)) is not None:
+        config, seed = recorded
+    else:
+        config = _load_guardian_config(config_path, None)
+    result = replay_log(log.read_bytes(), config, seed)
+    for skipped in result.skipped:
+        click.echo(f"{log}: byte {skipped.offset}: skipped: {skipped.reason}", err=True)
+    return [{"kind": "config", "seed": seed, "config": config.model_dump(mode="json")}, *result.records]
 
 
 @plot.command("campaign")

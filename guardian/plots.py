@@ -49,7 +49,19 @@ def _threat_path(record: dict) -> list[float] | None:
 
 def plot_encounter(records: list[dict], path: str | Path, title: str | None = None) -> Path:
     """Ground-plane paths coloured by behaviour above a stacked risk timeline with thresholds."""
-    header = next((r for r in records if r.get("kind") == "encounter"), {})
+    header = dict(next((r for r in records if r.get("kind") == "encounter"), {}))
+    # A daemon's log (or a replay) names the places and thresholds in its own records.
+    mission = next((r for r in records if r.get("kind") == "mission"), None)
+    rally = next((r for r in records if r.get("kind") == "refuges"), None)
+    config = next((r for r in records if r.get("kind") == "config"), None)
+    if mission is not None:
+        header.setdefault("goal", mission["goal"])
+    if rally is not None:
+        header.setdefault("refuges", rally["refuges"])
+    if config is not None:
+        trigger = config["config"]["trigger"]
+        header.setdefault("thresholds", trigger["thresholds"])
+        header.setdefault("enabled", trigger["enabled"])
     outcome = next((r for r in records if r.get("kind") == "outcome"), {})
     decisions = [r for r in records if r.get("kind") == "decision" and r.get("own") is not None]
     if not decisions:
