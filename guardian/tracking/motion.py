@@ -32,9 +32,37 @@ The adaptive filter is as accurate as the IMM where it matters (manoeuvres;
 the IMM is better in straight flight, 0.41 against 0.47 m at 5 Hz) at a
 fifth of the cost, inside the 25 us budget. A strong-tracking variant
 (inflating the prior by Zhou & Frank's fading factor) was tried and was
-worse than both. At 5 Hz no constant-velocity filter tried reaches half the
-raw RMSE (0.46 m) on the manoeuvring flights: 0.5 m noise at 5 Hz leaves too
-few readings in a manoeuvre to see it early; at 10 Hz the adaptive filter does.
+worse than both.
+
+At 5 Hz the target of half the raw RMSE (0.463 m) is missed, and no causal
+filter tried meets it at any cost (worst over the three flights and 5 seeds,
+0.5 m sigma; tried outside the tree by swapping the track's filter):
+
+- adaptive, 80 settings of sigma_a, fading, threshold, max_scale and the
+  vertical sigma_a: 0.523 at best; the plain filter, sigma_a 0.5-1.5: 0.535;
+  constant acceleration (white jerk 0.5-4): 0.548; Singer (sigma_m 1-2 m/s^2,
+  tau 1-4 s): 0.520.
+- IMMs: quiet + manoeuvring CV as above, 0.529; CV + constant acceleration
+  (24 settings), 0.533; CV + hover (constant position, velocity held at 0),
+  0.519; hover + quiet CV + constant acceleration, 0.502 (0.486 tuned on these
+  flights, vertical sigma_a 0.015-0.05), at 144 us written plainly in numpy
+  (bench/tracking_bound.py); a fourth, manoeuvring CV mode adds nothing.
+- a constant-acceleration filter with Willsky & Jones' GLR for jumps in the
+  acceleration (hard decisions, Bayes factors, or a soft mixture over the
+  jump time): 0.57 or worse, detections come too late and too noisy.
+- initialisation is not where the error is: leaving out the first 10 scored
+  estimates moves the straight-flight RMSE by at most 0.012 m.
+- the vertical sigma_a alone: 0.03 instead of 0.1 gives 0.522 (the bench's
+  flights hold their height); kept at 0.1 for drones that do climb.
+
+bench/tracking_bound.py shows why: a filter that the truth tells when each
+manoeuvre starts and ends reaches 0.291 / 0.456 / 0.438 m (straight /
+turning / stop-and-go), so with these linear motion models the target lies
+within 1.5 % (turning) and 5.6 % (stop-and-go) of what knowing the manoeuvre
+timing would give, and a causal filter has to detect it first: 0.5 m noise
+at 5 Hz leaves too few readings in a manoeuvre to see it early (after 0.6 s
+at 2 m/s^2 the drone is 0.36 m off a straight line). At 10 Hz the adaptive
+filter meets the target (0.420 m against 0.438).
 """
 
 from __future__ import annotations
