@@ -94,3 +94,24 @@ def test_collision_reports_each_threat_once_a_second_with_its_closest_approach(p
     levels = [m.threat_level for m in flee + pilot.read() if m.get_type() == "COLLISION"]
     assert pilot.service.core.behaviour is Behaviour.FLEE
     assert levels and levels[-1] == mavlink.MAV_COLLISION_THREAT_LEVEL_HIGH
+
+
+def test_a_changed_mission_is_downloaded_again(pilot):
+    plan = mavlink.MAV_MISSION_TYPE_MISSION
+    pilot.send(mavlink.MAVLink_mission_current_message(1, 2, 0, 0))
+    assert kinds(pilot.send(mavlink.MAVLink_mission_current_message(1, 2, 0, 0))) == []  # unchanged: nothing
+    assert kinds(pilot.send(mavlink.MAVLink_mission_current_message(1, 3, 0, 0))) == ["MISSION_REQUEST_LIST"]
+    pilot.send(mavlink.MAVLink_mission_count_message(191, 1, 1, plan))
+    pilot.send(pilot.item(0, (7.0, -1.0), mavlink.MAV_CMD_NAV_WAYPOINT, plan))
+    assert pilot.service.core.goal == pytest.approx((7.0, -1.0), abs=0.02)
+
+
+def test_configured_goal_overrides_the_mission():
+    from guardian.config import LatLon
+
+    place = geodetic_from_ned(-9.0, 2.0, 0.0, HOME)
+    config = GuardianConfig.model_validate({"daemon": {"goal": {"lat": place.lat_deg, "lon": place.lon_deg}}})
+    scripted = ScriptedAutopilot(GuardianService(config, np.random.default_rng(1)))
+    scripted.boot()
+    assert scripted.service.core.goal == pytest.approx((-9.0, 2.0), abs=0.02)
+    assert LatLon(lat=place.lat_deg, lon=place.lon_deg) == config.daemon.goal
