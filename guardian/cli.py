@@ -152,17 +152,12 @@ def demo(seed: int, set_index: int, mode: str, config: str, speed: float, out: P
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(summary, indent=2) + "\n")
         click.echo(f"summary: {json_path}")
-    records = [r for r in _decision_records(Path(summary["decision_log"]))]
+    log = Path(summary["decision_log"])
+    records = _read_log(log) if log.exists() else []
     if records:
         from guardian.plots import plot_encounter
 
         click.echo(f"plot:      {plot_encounter(records, out / 'encounter.png')}")
-
-
-def _decision_records(path: Path) -> list[dict]:
-    from guardian.logs.decisions import read_decisions
-
-    return read_decisions(path)[0] if path.exists() else []
 
 
 EXIT_SKIPPED = 3  # replay finished, but some log records were skipped
