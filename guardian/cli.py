@@ -54,11 +54,11 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
         plan, results, wall_s = runs[0]
         data = write_outputs(plan, results, wall_s, workers, out)
         summaries = [data]
-        written = out / "encounters.csv"
+        written = str(out / "encounters.csv")
     else:  # [campaign.variants]: one set of tables per variant
         data = write_variant_outputs(runs, workers, out)
         summaries = list(data["variants"].values())
-        written = out / "encounters-<variant>.csv"
+        written = ", ".join(str(out / f"encounters-{plan.variant}.csv") for plan, _, _ in runs)
     for (plan, _, _), summary in zip(runs, summaries):
         if plan.variant is not None:
             click.echo(f"== variant {plan.variant} ==")
