@@ -114,3 +114,15 @@ def test_sensing_config_errors_name_the_key(tmp_path):
     with pytest.raises(ConfigError) as caught:
         load_campaign(path)
     assert caught.value.key == "world.sensing" and "identified = false" in caught.value.reason
+
+
+def test_guardian_preset_and_campaigns_that_use_it():
+    ours, extra = load_config(ROOT / "config/guardian.toml")
+    assert extra == {}  # no world: it is for rovers
+    assert ours.risk.distance.window == "sliding" and not ours.risk.approach_speed.startup_jump
+    assert ours.trigger.min_dwell_s > 0 and ours.behaviours.refuge_choice == "reachable"
+    mixed = load_campaign(ROOT / "config/campaigns/guardian-vs-paper.toml")
+    assert mixed.guardian == ours  # the guardian's sections from guardian.toml ...
+    assert mixed.world == load_campaign(ROOT / "config/campaigns/paper.toml").world  # ... the world from paper-2017
+    for name in ("paper-noisy", "paper-logged-artefacts-only"):
+        assert load_campaign(ROOT / f"config/campaigns/{name}.toml").sets == 150
