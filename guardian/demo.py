@@ -224,7 +224,9 @@ def format_summary(summary: dict) -> str:
         end = f"{b['end_s']:.1f}" if b["end_s"] is not None else "end"
         lines.append(f"  {b['name']:<11} {b['start_s']:6.1f} s -> {end} s")
     acked = sum(1 for c in summary["commands"] if c["ack"] == "ACCEPTED")
-    lines.append(f"commands:  {len(summary['commands'])} sent, {acked} acknowledged (ACCEPTED)")
+    needing = sum(1 for c in summary["commands"] if not c["command"].startswith("SET_POSITION_TARGET"))
+    lines.append(f"commands:  {len(summary['commands'])} sent; {acked} of the {needing} that take a COMMAND_ACK "
+                 f"accepted (position targets have none)")
     for c in summary["commands"]:
         lines.append(f"  {c['sent_s']:6.1f} s  {c['command']:<32} {c['ack'] or '-'}")
     lines.append(f"logs:      {summary['tlog']}  {summary['decision_log']}")

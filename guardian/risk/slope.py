@@ -8,30 +8,29 @@ from collections.abc import Sequence
 from guardian.config import WindowConfig
 
 
+def _spreads(times: Sequence[float], values: Sequence[float]) -> tuple[float, float, float]:
+    """(sum (t-mu_t)(v-mu_v), sum (t-mu_t)^2, sum (v-mu_v)^2) over the window."""
+    n = len(times)
+    mean_t = sum(times) / n
+    mean_v = sum(values) / n
+    co = sum((t - mean_t) * (v - mean_v) for t, v in zip(times, values))
+    return co, sum((t - mean_t) ** 2 for t in times), sum((v - mean_v) ** 2 for v in values)
+
+
 def ols_slope(times: Sequence[float], values: Sequence[float]) -> float:
     """Least-squares slope of values against times: sum((t-mu_t)(v-mu_v)) / sum((t-mu_t)^2).
 
     This is what the authors' code computed (PAPER_MODEL.md, "What the authors' code
     actually computed"); zero when the times do not spread.
     """
-    n = len(times)
-    mean_t = sum(times) / n
-    mean_v = sum(values) / n
-    spread = sum((t - mean_t) ** 2 for t in times)
-    if spread == 0.0:
-        return 0.0
-    return sum((t - mean_t) * (v - mean_v) for t, v in zip(times, values)) / spread
+    co, spread_t, _ = _spreads(times, values)
+    return co / spread_t if spread_t else 0.0
 
 
 def printed_slope(times: Sequence[float], values: Sequence[float]) -> float:
     """The paper's eq. 6 as printed: sum((s-mu_s)(t-mu_t)) / sum((s-mu_s)^2); zero for a flat signal."""
-    n = len(times)
-    mean_t = sum(times) / n
-    mean_v = sum(values) / n
-    spread = sum((v - mean_v) ** 2 for v in values)
-    if spread == 0.0:
-        return 0.0
-    return sum((t - mean_t) * (v - mean_v) for t, v in zip(times, values)) / spread
+    co, _, spread_v = _spreads(times, values)
+    return co / spread_v if spread_v else 0.0
 
 
 class SlopeWindow:
