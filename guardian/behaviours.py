@@ -49,6 +49,8 @@ class BehaviourPlanner:
         self.subgoal: Vec2 | None = None
         self.subgoal_t = -math.inf
         self.parcel_released = False
+        self.protean_entries = 0  # how often protean flight was (re-)triggered
+        self.last_behaviour = Behaviour.GOAL
 
     def plan(
         self,
@@ -60,6 +62,9 @@ class BehaviourPlanner:
         refuges: tuple[Vec2, ...],
     ) -> list[Intent]:
         escape = self.config.escape_speed_mps
+        if behaviour is Behaviour.PROTEAN and self.last_behaviour is not Behaviour.PROTEAN:
+            self.protean_entries += 1
+        self.last_behaviour = behaviour
         if behaviour is not Behaviour.PROTEAN:
             self.subgoal = None
         if behaviour is Behaviour.GOAL:
@@ -67,6 +72,9 @@ class BehaviourPlanner:
         if behaviour is Behaviour.THANATOSIS:
             return [Hold()]
         if behaviour is Behaviour.PROTEAN:
+            protean = self.config.protean
+            if protean.speed_doubling:
+                escape *= 2 ** min(self.protean_entries - 1, protean.max_doublings)
             return [GoTo(self._protean_subgoal(t, rover, threat, goal), escape, behaviour)]
         if behaviour is Behaviour.REFUGE:
             hideaway = self._refuge(rover, threat, refuges)

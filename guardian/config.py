@@ -162,6 +162,10 @@ class ProteanConfig(Frozen):
     avoid_cone_deg: float = Field(45.0, ge=0, lt=180)  # never head within this of the pursuer
     replan_s: float = Field(3.0, gt=0)  # a fresh sub-goal at least this often
     arrive_m: float = Field(0.3, gt=0)
+    # The authors' code doubled the escape speed each time proteanism was re-triggered (up to
+    # 2^15 x): a defect, kept only to explain their logs; off in every shipped preset.
+    speed_doubling: bool = False
+    max_doublings: int = Field(15, ge=0, le=30)
 
 
 class BehaviourConfig(Frozen):

@@ -82,3 +82,16 @@ def test_no_reachable_refuge_means_flee():
     p = planner(refuge_choice="reachable")
     intents = p.plan(Behaviour.REFUGE, 0.0, (0, 0), (2.0, 0.0), GOAL, ((3.0, 0.0),))
     assert intents == [GoTo(GOAL, 1.0, Behaviour.REFUGE)]
+
+
+def test_protean_speed_doubling_reproduces_the_authors_defect_only_when_asked():
+    from guardian.config import ProteanConfig
+
+    doubling = planner(protean=ProteanConfig(speed_doubling=True, max_doublings=2))
+    plain = planner()
+    speeds = {"doubling": [], "plain": []}
+    for p, name in ((doubling, "doubling"), (plain, "plain")):
+        for t in range(4):  # protean re-triggered four times, with the task in between
+            speeds[name].append(p.plan(Behaviour.PROTEAN, float(t), (0, 0), (-3, 0), GOAL, REFUGES)[0].speed_mps)
+            p.plan(Behaviour.GOAL, t + 0.5, (0, 0), (-3, 0), GOAL, REFUGES)
+    assert speeds == {"doubling": [1.0, 2.0, 4.0, 4.0], "plain": [1.0, 1.0, 1.0, 1.0]}

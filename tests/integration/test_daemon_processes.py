@@ -123,3 +123,31 @@ def test_signed_link_and_an_unsigned_spoof_from_a_third_process(tmp_path):
                 tmp_path, lambda r: any("refused unsigned commands" in s["text"] for s in kinds(r, "status")), 10, daemon)
             assert not any("someone else" in s["text"] for s in kinds(records, "status"))  # the mode did not change
             assert kinds(records, "decision")  # and the guardian kept deciding on signed telemetry
+
+
+def test_threats_from_a_second_link(tmp_path):
+    import socket
+
+    from guardian.mavlink.units import Geodetic, degE7_from_deg, geodetic_from_ned, mm_from_m
+
+    home = Geodetic(-35.363261, 149.165230, 584.0)  # the sim's default home (ArduPilot SITL's)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        threat_port = probe.getsockname()[1]
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--no-drone-position", "--set", "0") as sim:
+        with running_daemon(f"udpout:127.0.0.1:{sim.port('udpin')}", tmp_path,
+                            "--threats", f"udpin:127.0.0.1:{threat_port}") as daemon:
+            wait_for_records(tmp_path, loaded, 20, daemon)
+            radar = mavutil.mavlink_connection(f"udpout:127.0.0.1:{threat_port}", source_system=9)
+            place = geodetic_from_ned(6.0, -2.0, -3.0, home)
+            try:
+                def seen(records):
+                    radar.mav.global_position_int_send(
+                        1000, degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg), mm_from_m(place.alt_m),
+                        3000, 0, 0, 0, 0)
+                    return any("mavlink:9" in r.get("threats", {}) for r in kinds(records, "decision"))
+                records = wait_for_records(tmp_path, seen, 15, daemon)
+            finally:
+                radar.close()
+    position = next(r["threats"]["mavlink:9"] for r in kinds(records, "decision") if "mavlink:9" in r["threats"])
+    assert position == pytest.approx([6.0, -2.0, -3.0], abs=0.05)
