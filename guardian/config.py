@@ -129,6 +129,10 @@ CONFIGURATIONS: dict[str, tuple[Behaviour, ...]] = {
 }
 
 
+#: A campaign configuration that keeps the preset's own trigger.enabled (thanatosis, autotomy, ...).
+PRESET_CONFIGURATION = "preset"
+
+
 class TriggerConfig(Frozen):
     enabled: tuple[Behaviour, ...] = CONFIGURATIONS["A"]
     thresholds: Thresholds = Thresholds()
@@ -319,9 +323,12 @@ class GuardianConfig(Frozen):
     daemon: DaemonConfig = DaemonConfig()
 
     def with_configuration(self, name: str) -> GuardianConfig:
-        """This configuration with the trigger restricted to the paper's configuration A, B or C."""
+        """The trigger restricted to the paper's configuration A, B or C; PRESET keeps the preset's own."""
+        if name == PRESET_CONFIGURATION:
+            return self
         if name not in CONFIGURATIONS:
-            raise ConfigError("<configuration>", "configuration", f"unknown '{name}', expected one of {sorted(CONFIGURATIONS)}")
+            raise ConfigError("<configuration>", "configuration",
+                              f"unknown '{name}', expected one of {sorted(CONFIGURATIONS)} or '{PRESET_CONFIGURATION}'")
         trigger = self.trigger.model_copy(update={"enabled": CONFIGURATIONS[name]})
         return self.model_copy(update={"trigger": TriggerConfig.model_validate(trigger.model_dump())})
 

@@ -24,6 +24,7 @@ from pydantic import Field
 from guardian.config import (
     CONFIGURATIONS,
     GUARDIAN_SECTIONS,
+    PRESET_CONFIGURATION,
     ConfigError,
     GuardianConfig,
     deep_merge,
@@ -108,8 +109,9 @@ def _read_campaign(path: str | Path) -> tuple[CampaignSection, dict, str]:
         source = f"{source} (guardian {guardian_path})"
     data = deep_merge(base, data)
     for name in campaign.configurations:
-        if name not in CONFIGURATIONS:
-            raise ConfigError(source, "campaign.configurations", f"unknown configuration '{name}', expected A, B or C")
+        if name not in CONFIGURATIONS and name != PRESET_CONFIGURATION:
+            raise ConfigError(source, "campaign.configurations",
+                              f"unknown configuration '{name}', expected A, B, C or '{PRESET_CONFIGURATION}'")
     return campaign, data, source
 
 
@@ -139,6 +141,7 @@ def _build(campaign: CampaignSection, data: dict, source: str, sets: int | None,
 
 def control_after(control: RoverControl, intents: list[Intent]) -> RoverControl:
     """The autopilot command the core's intents amount to (what a MAVLink adapter would send)."""
+    release = False
     for intent in intents:
         if isinstance(intent, ResumeTask):
             control = RoverControl("auto")
@@ -147,7 +150,9 @@ def control_after(control: RoverControl, intents: list[Intent]) -> RoverControl:
         elif isinstance(intent, Hold):
             control = RoverControl("hold")
         elif isinstance(intent, ReleaseParcel):
-            control = RoverControl(control.mode, control.target, control.speed_mps, release_parcel=True)
+            release = True  # the gripper acts whatever navigation comes with it (autotomy, then flee)
+    if release:
+        control = RoverControl(control.mode, control.target, control.speed_mps, release_parcel=True)
     return control
 
 

@@ -63,3 +63,21 @@ def test_summary_counts_simulated_time():
     results, wall = run_campaign(campaign, workers=1)
     data = summary(campaign, results, wall, 1)
     assert data["sim_s"] == round(sum(r.end_time_s for r in results), 1)
+
+
+def test_autotomy_drops_the_parcel_even_as_the_rover_flees():
+    from guardian.events import Behaviour, GoTo, ReleaseParcel
+    from sim.campaign import control_after
+    from sim.vehicles import RoverControl
+
+    control = control_after(RoverControl(), [ReleaseParcel(), GoTo((1.0, 2.0), 1.0, Behaviour.AUTOTOMY)])
+    assert control == RoverControl("guided", (1.0, 2.0), 1.0, release_parcel=True)
+
+
+def test_preset_configuration_runs_thanatosis_and_autotomy():
+    campaign = load_campaign(ROOT / "config/campaigns/thanatosis-autotomy.toml", sets=40)
+    results, _ = run_campaign(campaign, workers=1)
+    preset = [r for r in results if r.configuration == "preset"]
+    assert any("autotomy" in r.triggered for r in preset) and any("thanatosis" in r.triggered for r in preset)
+    assert all(r.parcel_released == ("autotomy" in r.triggered) for r in preset)
+    assert not any(r.parcel_released for r in results if r.configuration == "C")
