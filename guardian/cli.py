@@ -106,7 +106,11 @@ def run(connect: str, threats: str | None, config_path: Path | None, configurati
             parse_endpoint(url)
         except ValueError as error:
             raise click.BadParameter(str(error)) from None
-    sys.exit(run_daemon(config, connect, threats, log_dir))
+    try:
+        status = run_daemon(config, connect, threats, log_dir)
+    except OSError as error:  # a port that cannot be opened or bound (pyserial's errors are OSErrors too)
+        raise click.ClickException(f"cannot open the link: {error}") from None
+    sys.exit(status)
 
 
 def _load_guardian_config(config_path: Path | None, configuration: str | None):

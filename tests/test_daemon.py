@@ -61,3 +61,14 @@ def test_a_failing_handler_stops_the_daemon_with_status_1_and_a_logged_traceback
     assert status == 1
     assert "handler failed" in caplog.text and "handler exploded" in caplog.text
     assert (tmp_path / "decisions.jsonl").read_text().rstrip().endswith("}")  # logs closed cleanly
+
+
+def test_a_link_that_cannot_be_opened_is_a_clear_error():
+    from click.testing import CliRunner
+
+    from guardian.cli import main
+
+    result = CliRunner().invoke(main, ["run", "--connect", "serial:/dev/guardian-no-such-port:57600"])
+    assert result.exit_code == 1
+    assert "cannot open the link" in result.output and "guardian-no-such-port" in result.output
+    assert "Traceback" not in result.output
