@@ -109,9 +109,8 @@ class GuardianService:
         packets: list[bytes] = []
         rejected_before = self.mav.signing.reject_count
         garbage_before = self.framer.garbage_bytes
-        queue = self.framer.feed(data)
-        while queue:
-            packet = queue.pop(0)
+        self.framer.feed(data)
+        while (packet := self.framer.next()) is not None:
             msg_id = header_ids(packet)[0]
             if self.skip_unwanted and msg_id not in WANTED_MESSAGE_IDS and msg_id in mavlink.mavlink_map:
                 # Streams guardian does not use (ATTITUDE, VFR_HUD, ...): checked and logged, not decoded.
@@ -119,18 +118,21 @@ class GuardianService:
                     packets.append(packet)
                     self.counters["received"] += 1
                 else:
-                    queue = self.framer.resync(packet) + queue
+                    self.framer.reject(packet)
                     self.counters["bad_data"] += 1
                 continue
             try:
                 message = self.mav.decode(bytearray(packet))
             except mavlink.MAVError as error:
                 if "signature" not in str(error):
-                    queue = self.framer.resync(packet) + queue
+                    self.framer.reject(packet)
                 self.counters["bad_data"] += 1
                 continue
             if isinstance(message, mavlink.MAVLink_unknown):
+                # Nothing to check an unknown id's packet against: it may be garbage that swallowed
+                # the start of real packets, so cut again from its next byte (it is unusable anyway).
                 self.counters["unknown_message_id"] += 1
+                self.framer.reject(packet)
                 continue
             packets.append(packet)
             self.counters["received"] += 1

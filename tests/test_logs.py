@@ -159,5 +159,39 @@ def test_framer_cuts_packets_across_chunks_and_skips_garbage():
     framer = Framer()
     got = []
     for start in range(0, len(stream), 7):  # seven-byte chunks, as a TCP stream may deliver them
-        got += framer.feed(stream[start:start + 7])
+        framer.feed(stream[start:start + 7])
+        while (packet := framer.next()) is not None:
+            got.append(packet)
     assert got == frames and framer.garbage_bytes == 4 and framer.pending == b""
+
+
+def test_framer_resync_after_a_fake_header_keeps_every_real_packet():
+    from guardian.mavlink.framing import Framer
+
+    frames = packets(3)
+    fake = b"\xfd\x02\x00\x00"  # looks like the start of a 14-byte packet and swallows the next one's head
+    framer = Framer()
+    framer.feed(fake + b"".join(frames))
+    decoder = mavlink.MAVLink(None)
+    good = []
+    while (packet := framer.next()) is not None:
+        try:
+            message = decoder.decode(bytearray(packet))
+        except mavlink.MAVError:
+            message = None
+        if message is None or isinstance(message, mavlink.MAVLink_unknown):  # as GuardianService does
+            framer.reject(packet)
+            continue
+        good.append(packet)
+    assert good == frames and framer.garbage_bytes == len(fake)
+
+
+def test_a_false_length_with_an_unknown_id_does_not_swallow_good_records():
+    frames = packets(4)
+    data = bytearray(tlog_bytes(frames))
+    start = offsets(frames)[1] + TIMESTAMP.size
+    data[start + 1] = 60  # a length that runs into the next record
+    data[start + 7:start + 10] = bytes((0xFF, 0xFF, 0x00))  # and an id nobody knows, so no CRC to catch it
+    reader = TlogReader(bytes(data))
+    assert [r.message.time_boot_ms for r in reader] == [0, 200, 300]
+    assert [(s.offset, s.reason.split(":")[0]) for s in reader.skipped] == [(offsets(frames)[1], "corrupt packet")]

@@ -87,6 +87,11 @@ class TlogReader:
             msg_id, system, component = header_ids(packet)
             message = None
             if msg_id not in mavlink.mavlink_map:
+                if start + length < len(data) and not self._record_starts(start + length, timestamp_us):
+                    # Not a real packet of an unknown kind: damage whose false length would eat good records.
+                    self.skipped.append(Skipped(offset, "corrupt packet: unknown message id and no record after it"))
+                    offset = self._resync(offset + 1, last_us)
+                    continue
                 self.skipped.append(Skipped(offset, f"unknown message id {msg_id}"))
                 offset = start + length
                 continue
@@ -124,6 +129,17 @@ class TlogReader:
                         return offset
             offset += 1
         return len(data)
+
+    def _record_starts(self, offset: int, near_us: int) -> bool:
+        """Does a plausible record (timestamp near ``near_us``, then a packet that checks) start here?"""
+        data = self.data
+        start = offset + TIMESTAMP.size
+        if start >= len(data) or data[start] not in (V1_MAGIC, V2_MAGIC):
+            return False
+        (timestamp_us,) = TIMESTAMP.unpack_from(data, offset)
+        length = packet_length(data, start)
+        return (abs(timestamp_us - near_us) <= RESYNC_WINDOW_US and length is not None
+                and start + length <= len(data) and self._checks(data[start : start + length]))
 
     def _checks(self, packet: bytes) -> bool:
         try:

@@ -48,33 +48,39 @@ def crc_ok(packet: bytes, msg_id: int) -> bool:
 
 
 class Framer:
-    """Feed it link bytes in any chunks; it hands back whole packets, keeping a partial one for later."""
+    """Feed it link bytes in any chunks; take whole packets one at a time; give back one that fails.
+
+    A packet that fails to decode is most likely garbage that happened to start
+    with a magic byte: ``reject`` puts all but its first byte back, so the real
+    packets it may have swallowed are found again.
+    """
 
     def __init__(self) -> None:
-        self.pending = b""
+        self.buffer = bytearray()
         self.garbage_bytes = 0
 
-    def feed(self, data: bytes) -> list[bytes]:
-        buffer = self.pending + data if self.pending else data
-        packets: list[bytes] = []
-        at = 0
-        while at < len(buffer):
-            if buffer[at] not in MAGICS:
-                next_magic = min((i for i in (buffer.find(b"\xfd", at), buffer.find(b"\xfe", at)) if i >= 0),
-                                 default=len(buffer))
-                self.garbage_bytes += next_magic - at
-                at = next_magic
-                continue
-            length = packet_length(buffer, at)
-            if length is None or at + length > len(buffer):
-                break  # the rest of this packet has not arrived yet
-            packets.append(buffer[at : at + length])
-            at += length
-        self.pending = buffer[at:]
-        return packets
+    def feed(self, data: bytes) -> None:
+        self.buffer += data
 
-    def resync(self, packet: bytes) -> list[bytes]:
-        """A packet that failed to decode: its magic byte was probably not one; retry from the next byte."""
+    def next(self) -> bytes | None:
+        """The next whole packet, or None until more bytes arrive."""
+        buffer = self.buffer
+        while buffer and buffer[0] not in MAGICS:
+            starts = [i for i in (buffer.find(b"\xfd"), buffer.find(b"\xfe")) if i >= 0]
+            skip = min(starts) if starts else len(buffer)
+            self.garbage_bytes += skip
+            del buffer[:skip]
+        length = packet_length(buffer, 0)
+        if length is None or length > len(buffer):
+            return None
+        packet = bytes(buffer[:length])
+        del buffer[:length]
+        return packet
+
+    def reject(self, packet: bytes) -> None:
         self.garbage_bytes += 1
-        rest, self.pending = self.pending, b""
-        return self.feed(packet[1:] + rest)
+        self.buffer[0:0] = packet[1:]
+
+    @property
+    def pending(self) -> bytes:
+        return bytes(self.buffer)
