@@ -44,6 +44,14 @@ def behaviour_changes(records: list[dict]) -> list[tuple[float, str]]:
     return changes
 
 
+def before_stop(records: list[dict]) -> list[dict]:
+    """A daemon's records up to its stop sequence (the hand-back on SIGTERM is not in the telemetry)."""
+    for index, record in enumerate(records):
+        if record.get("kind") == "stopping":
+            return records[:index]
+    return records
+
+
 def commands_of(records: list[dict]) -> list[tuple[float, str]]:
     return [(r["t"], r["command"]) for r in records if r.get("kind") == "command"]
 

@@ -105,6 +105,10 @@ class Daemon:
             for record in records:
                 self.decisions.write(record)
 
+    def _record(self, record: dict) -> None:
+        if self.decisions is not None:
+            self.decisions.write(record)
+
     def _fail(self, error: BaseException) -> None:
         log.exception("guardian handler failed; stopping", exc_info=error)
         self.failure = error
@@ -133,6 +137,8 @@ class Daemon:
                 # A plain sleep: waiting on the event with a timeout costs a task per tick.
                 await asyncio.sleep(POLL_PERIOD_S)
             if self.failure is None:
+                # Marks where telemetry stops deciding: what follows is the stop sequence (replay cannot see it).
+                self._record({"kind": "stopping", "link_t": self._now(), "t": self.service.decoder.autopilot_t})
                 await self._hand_back()
         finally:
             self._close()

@@ -14,7 +14,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from guardian.logs.decisions import read_decisions  # noqa: E402
 from guardian.logs.tlog import TlogReader  # noqa: E402
-from guardian.replay import behaviour_changes, commands_of, replay  # noqa: E402
+from guardian.replay import before_stop, behaviour_changes, commands_of, replay  # noqa: E402
 
 from guardian_procs import REPO, kinds, running_daemon, wait_for_records  # noqa: E402
 from mavsim_procs import running_sim  # noqa: E402
@@ -42,16 +42,20 @@ def test_demo_runs_an_encounter_and_its_log_replays_to_the_same_decisions(tmp_pa
     assert "outcome:   goal" in result.stdout and "plot:" in result.stdout
     assert summary["guardian_exit_status"] == 0  # SIGTERM is a clean stop
 
-    recorded, _ = read_decisions(summary["decision_log"])
-    assert recorded[-1]["kind"] == "stopped" and recorded[-1]["commands"]
+    everything, _ = read_decisions(summary["decision_log"])
+    assert everything[-1]["kind"] == "stopped" and everything[-1]["commands"]
+    recorded = before_stop(everything)  # the stop's own hand-back is not in the telemetry
+    assert len(recorded) < len(everything)
     config = next(r for r in recorded if r["kind"] == "config")
     from guardian.config import GuardianConfig
 
     same = replay((out / "guardian.tlog").read_bytes(), GuardianConfig.model_validate(config["config"]), config["seed"])
     assert same.skipped == []
-    assert behaviour_changes(same.records) == behaviour_changes(recorded)
-    assert commands_of(same.records) == commands_of(recorded)
-    assert [r for r in same.records if r["kind"] == "decision"] == [r for r in recorded if r["kind"] == "decision"]
+    stop_t = next(r["link_t"] for r in everything if r["kind"] == "stopping")
+    replayed = [r for r in same.records if r["link_t"] <= stop_t]  # telemetry may still arrive while stopping
+    assert behaviour_changes(replayed) == behaviour_changes(recorded)
+    assert commands_of(replayed) == commands_of(recorded)
+    assert [r for r in replayed if r["kind"] == "decision"] == [r for r in recorded if r["kind"] == "decision"]
 
     calm = tmp_path / "calm.toml"
     calm.write_text("[trigger]\nenabled = ['flee']\n[trigger.thresholds]\nflee = 900\nprotean = 950\nrefuge = 990\n")
