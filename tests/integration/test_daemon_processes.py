@@ -155,3 +155,12 @@ def test_threats_from_a_second_link(tmp_path):
                 radar.close()
     position = next(r["threats"]["mavlink:9"] for r in kinds(records, "decision") if "mavlink:9" in r["threats"])
     assert position == pytest.approx([6.0, -2.0, -3.0], abs=0.05)
+
+
+def test_daemon_over_tcp_like_sitl_port_5760(tmp_path):
+    with running_sim("--listen", "tcpin:127.0.0.1:0", "--autostart", "--speed", "4", "--set", "7",
+                     "--config", PRESET) as sim:
+        with running_daemon(f"tcp:127.0.0.1:{sim.port('tcpin')}", tmp_path, "--config", PRESET) as daemon:
+            records = wait_for_records(tmp_path, lambda r: loaded(r) and len(kinds(r, "decision")) >= 20, 30, daemon)
+    assert kinds(records, "mission")[0]["goal"] and kinds(records, "refuges")[0]["refuges"]
+    assert all(d["own"] is not None for d in kinds(records, "decision"))
