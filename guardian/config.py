@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from guardian.events import RESPONSES, Behaviour
+from guardian.events import Behaviour
 
 
 class ConfigError(ValueError):

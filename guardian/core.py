@@ -16,7 +16,6 @@ import numpy as np
 from guardian.behaviours import BehaviourPlanner
 from guardian.config import GuardianConfig
 from guardian.events import (
-    Behaviour,
     Event,
     GoTo,
     Intent,

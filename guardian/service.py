@@ -25,7 +25,7 @@ from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionS
 from guardian.mavlink.commander import CommandingConfig, RoverCommander
 from guardian.mavlink.framing import Framer, crc_ok, header_ids
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
-from guardian.mavlink.units import Geodetic, geodetic_from_ned, ned_from_geodetic
+from guardian.mavlink.units import Geodetic, geodetic_from_ned, local_from_degE7, ned_from_geodetic
 from guardian.tracking.prediction import predict_encounter
 
 SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SEVERITY_WARNING,
@@ -338,11 +338,8 @@ class GuardianService:
         self.records.append({"kind": "refuges", "link_t": now, "refuges": [list(r) for r in refuges]})
 
     def from_item(self, item) -> Vec2 | None:
-        if self.decoder.home is None or (item.x == 0 and item.y == 0):
-            return None
-        north, east, _ = ned_from_geodetic(Geodetic(item.x * 1e-7, item.y * 1e-7, self.decoder.home.alt_m),
-                                           self.decoder.home)
-        return (north, east)
+        local = None if self.decoder.home is None else local_from_degE7(item.x, item.y, None, self.decoder.home)
+        return None if local is None else local[:2]
 
     def from_latlon(self, place: LatLon) -> Vec2 | None:
         if self.decoder.home is None:

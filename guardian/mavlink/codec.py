@@ -22,9 +22,9 @@ from guardian.tracking import measurements
 from guardian.mavlink.units import (
     Geodetic,
     deg_from_degE7,
+    local_from_degE7,
     m_from_cm,
     m_from_mm,
-    ned_from_geodetic,
     rad_from_cdeg,
     valid_lat_lon,
 )
@@ -157,11 +157,10 @@ class TelemetryDecoder:
         if self.home is None:
             self.rejected[f"{what}_before_home"] += 1
             return None
-        lat, lon = deg_from_degE7(lat_e7), deg_from_degE7(lon_e7)
-        if not valid_lat_lon(lat, lon) or (lat_e7 == 0 and lon_e7 == 0):
+        local = local_from_degE7(lat_e7, lon_e7, m_from_mm(alt_mm), self.home)
+        if local is None:
             self.rejected[f"{what}_invalid_lat_lon"] += 1
-            return None
-        return ned_from_geodetic(Geodetic(lat, lon, m_from_mm(alt_mm)), self.home)
+        return local
 
     # --------------------------------------------------------------- threats
 

@@ -102,6 +102,18 @@ def geodetic_from_ned(north: float, east: float, down: float, home: Geodetic) ->
     return Geodetic(lat, lon, home.alt_m - down)
 
 
+def local_from_degE7(lat_e7: int, lon_e7: int, alt_m: float | None, home: Geodetic) -> tuple[float, float, float] | None:
+    """degE7 latitude/longitude and an altitude (on home's datum) to local NED about ``home``.
+
+    None when it is no position: not a latitude/longitude, or the 0, 0 that MAVLink
+    senders use for "unknown". An unknown altitude (None) is taken as home's level.
+    """
+    lat, lon = deg_from_degE7(lat_e7), deg_from_degE7(lon_e7)
+    if not valid_lat_lon(lat, lon) or (lat_e7 == 0 and lon_e7 == 0):
+        return None
+    return ned_from_geodetic(Geodetic(lat, lon, home.alt_m if alt_m is None else alt_m), home)
+
+
 def valid_lat_lon(lat_deg: float, lon_deg: float) -> bool:
     """True for a finite latitude in [-90, 90] and longitude in [-180, 180] (ArduPilot's check_latlng)."""
     return math.isfinite(lat_deg) and math.isfinite(lon_deg) and abs(lat_deg) <= 90.0 and abs(lon_deg) <= 180.0

@@ -32,24 +32,9 @@ import math
 from collections.abc import Sequence
 
 from guardian.events import ThreatDetection, ThreatPosition, Vec3
-from guardian.mavlink.units import (
-    Geodetic, deg_from_degE7, m_from_cm, m_from_mm, ned_from_geodetic, rad_from_cdeg, valid_lat_lon,
-)
+from guardian.mavlink.units import Geodetic, local_from_degE7, m_from_cm, m_from_mm, rad_from_cdeg
 
 # ------------------------------------------------------------------ frames
-
-
-def _local(lat_e7: int, lon_e7: int, alt_m: float | None, home: Geodetic) -> Vec3 | None:
-    """degE7 latitude/longitude and an altitude (same datum as ``home.alt_m``) to local NED about home.
-
-    None when it is no position (not a latitude/longitude, or the 0, 0 that
-    senders use for "unknown"). An unknown altitude puts the threat at home's
-    level with down = 0: the nearer, so more cautious, guess.
-    """
-    lat, lon = deg_from_degE7(lat_e7), deg_from_degE7(lon_e7)
-    if not valid_lat_lon(lat, lon) or (lat_e7 == 0 and lon_e7 == 0):
-        return None
-    return ned_from_geodetic(Geodetic(lat, lon, home.alt_m if alt_m is None else alt_m), home)
 
 
 def velocity_from_course(course_rad: float, ground_speed_mps: float, climb_mps: float = 0.0) -> Vec3:
@@ -143,7 +128,7 @@ def from_global_position_int(
     ``alt`` is mm above mean sea level, against home's AMSL altitude, as the
     codec places it; vx/vy/vz (cm/s) are already NED.
     """
-    position = _local(lat, lon, m_from_mm(alt), home)
+    position = local_from_degE7(lat, lon, m_from_mm(alt), home)
     if position is None:
         return None
     velocity = (m_from_cm(vx), m_from_cm(vy), m_from_cm(vz))
@@ -163,7 +148,7 @@ def from_adsb_vehicle(
     if not flags & ADSB_FLAGS_VALID_COORDS:
         return None
     has_altitude = bool(flags & ADSB_FLAGS_VALID_ALTITUDE)
-    position = _local(lat, lon, m_from_mm(altitude) if has_altitude else None, home)
+    position = local_from_degE7(lat, lon, m_from_mm(altitude) if has_altitude else None, home)
     if position is None:
         return None
     velocity = None
@@ -189,7 +174,7 @@ def from_open_drone_id_location(
     velocity; vertical speed unknown (6300 cm/s): no climb.
     """
     altitude = None if altitude_geodetic <= ODID_ALTITUDE_UNKNOWN_M else altitude_geodetic
-    position = _local(latitude, longitude, altitude, home)  # lat and lon both 0: unknown
+    position = local_from_degE7(latitude, longitude, altitude, home)  # lat and lon both 0: unknown
     if position is None:
         return None
     velocity = None
