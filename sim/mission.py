@@ -156,9 +156,6 @@ class MissionProtocol:
         self.lists[mission_type] = [replace(item, seq=i, mission_type=mission_type) for i, item in enumerate(items)]
         self.revision[mission_type] += 1
 
-    def uploading(self, mission_type: int | None = None) -> bool:
-        return bool(self._uploads) if mission_type is None else mission_type in self._uploads
-
     # ------------------------------------------------------------ messages
 
     def handle(self, msg, now: float, channel: int | None = None) -> list[Out]:

@@ -10,7 +10,7 @@ guardian during the encounter, shared by every configuration of the set.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,15 +32,6 @@ class Scenario:
     refuge: Point  # the hideaway
     drone_hover_s: float  # launch hover before pursuit
     first_reading_s: float  # no threat reading before this
-
-    def as_row(self) -> dict[str, float]:
-        flat: dict[str, float] = {}
-        for key, value in asdict(self).items():
-            if isinstance(value, (tuple, list)):
-                flat[f"{key}_n"], flat[f"{key}_e"] = value
-            else:
-                flat[key] = value
-        return flat
 
 
 def encounter_seed(campaign_seed: int, set_index: int, role: int) -> np.random.SeedSequence:

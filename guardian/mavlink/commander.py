@@ -152,8 +152,12 @@ class RoverCommander:
         self.overridden = False
         self.speed_set = self.target_set = None
 
+    def _pending(self) -> list[Step]:
+        """The step waiting for its ACK, then the queued ones, in sending order."""
+        return ([self.inflight] if self.inflight is not None else []) + list(self.queue)
+
     def _mode_after_queue(self) -> int | None:
-        for step in reversed([self.inflight, *self.queue] if self.inflight else list(self.queue)):
+        for step in reversed(self._pending()):
             if step.mode is not None:
                 return step.mode
         return self.owned_mode
@@ -162,7 +166,7 @@ class RoverCommander:
 
     def on_status(self, status: AutopilotStatus, now: float) -> None:
         self.autopilot_mode = status.mode
-        changing = any(s.mode is not None for s in ([self.inflight] if self.inflight else []) + list(self.queue))
+        changing = any(step.mode is not None for step in self._pending())
         if self.owned_mode is not None and status.mode != self.owned_mode and not changing:
             self.overridden = True
             self.owned_mode = None
