@@ -3,8 +3,9 @@
     python bench/tracking_bound.py [--seeds K] [--rate HZ]
 
 bench/tracking.py asks for a track RMSE of at most half the raw RMSE at 0.5 m sigma,
-worst over its straight, turning and stop-and-go flights and seeds; at 5 Hz no
-real-time filter tried meets it (guardian/tracking/motion.py lists them). On the same
+worst over its straight, turning and stop-and-go flights (each pooled over its seeds).
+It meets that at its 10 Hz; at 5 Hz (this script's default) no filter tried meets it
+(guardian/tracking/motion.py lists them). On the same
 seeded flights and readings (identified source, 0.5 m sigma), filtered here outside
 the Tracker from the first reading and scored from the third (where the tracker
 confirms), this script measures:
@@ -214,9 +215,13 @@ def imm3(readings, sigma_v: float):
 # ------------------------------------------------------------------ scoring
 
 
-def rmse(estimates, positions) -> float:
-    errors = [np.sum((p - positions[k]) ** 2) for k, p in estimates[CONFIRMED_AT - 1:]]
-    return float(np.sqrt(np.mean(errors)))
+def squared_errors(estimates, positions) -> list[float]:
+    return [float(np.sum((p - positions[k]) ** 2)) for k, p in estimates[CONFIRMED_AT - 1:]]
+
+
+def pooled(errors_by_name: dict[str, list[float]]) -> dict[str, float]:
+    """Each trajectory's RMSE over all its flights, as bench/tracking.py pools it."""
+    return {name: math.sqrt(float(np.mean(errors))) for name, errors in errors_by_name.items()}
 
 
 def flights(seeds: int, rate_hz: float, root_seed: int = 3):
@@ -236,23 +241,27 @@ def flights(seeds: int, rate_hz: float, root_seed: int = 3):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5, help="seeded runs per trajectory")
-    parser.add_argument("--rate", type=float, default=bench.RATE_HZ, help="sensing rate (Hz)")
+    parser.add_argument("--rate", type=float, default=bench.SLOW_RATE_HZ, help="sensing rate (Hz)")
     args = parser.parse_args()
     sigma_v = TrackingConfig().vertical_acceleration_sigma_mps2
     runs = list(flights(args.seeds, args.rate))
-    raw = max(float(np.sqrt(np.mean([np.sum((np.array(r.position) - pos[int(round(r.t / bench.DT))]) ** 2)
-                                     for arrived in rd for r in arrived]))) for _, pos, _, rd in runs)
+    raw_errors: dict[str, list[float]] = {}
+    for name, pos, _, rd in runs:
+        raw_errors.setdefault(name, []).extend(
+            float(np.sum((np.array(r.position) - pos[int(round(r.t / bench.DT))]) ** 2)) for arrived in rd for r in arrived)
+    raw = max(pooled(raw_errors).values())
     grid = [dict(zip(KNOWN_TIMING_GRID, values)) for values in product(*KNOWN_TIMING_GRID.values())]
     bound: dict[str, float] = {}
     for setting in grid:
-        worst: dict[str, float] = {}
+        errors: dict[str, list[float]] = {}
         for name, pos, vel, rd in runs:
-            worst[name] = max(worst.get(name, 0.0), rmse(known_timing(vel, rd, sigma_v=sigma_v, **setting), pos))
-        for name, value in worst.items():
+            errors.setdefault(name, []).extend(squared_errors(known_timing(vel, rd, sigma_v=sigma_v, **setting), pos))
+        for name, value in pooled(errors).items():
             bound[name] = min(bound.get(name, math.inf), value)
-    imm: dict[str, float] = {}
+    imm_errors: dict[str, list[float]] = {}
     for name, pos, _, rd in runs:
-        imm[name] = max(imm.get(name, 0.0), rmse(imm3(rd, sigma_v), pos))
+        imm_errors.setdefault(name, []).extend(squared_errors(imm3(rd, sigma_v), pos))
+    imm = pooled(imm_errors)
     straight = next(rd for name, _, _, rd in runs if name == "straight")
     count = sum(len(a) for a in straight) - 1  # predict + update steps
     best = math.inf

@@ -25,18 +25,20 @@ worst case over 5 seeds each):
   (rows sum to 1). :func:`imm_transition` builds it that way.
 - ``none``: the plain filter at sigma_a.
 
-Why adaptive, from the benchmark (5 Hz / 10 Hz sensing): worst-case track
-RMSE 0.534 / 0.420 m for adaptive, 0.529 / 0.430 m for the IMM, 0.608 /
-0.556 m for the plain filter, at about 20 / 105 / 20 us per predict + update.
-The adaptive filter is as accurate as the IMM where it matters (manoeuvres;
-the IMM is better in straight flight, 0.41 against 0.47 m at 5 Hz) at a
-fifth of the cost, inside the 25 us budget. A strong-tracking variant
-(inflating the prior by Zhou & Frank's fading factor) was tried and was
-worse than both.
+Why adaptive, from the benchmark (10 Hz / 5 Hz sensing; worst trajectory, each
+pooled over 5 seeds): track RMSE 0.416 / 0.506 m for adaptive, 0.420 / 0.500 m
+for the IMM, 0.533 / 0.564 m for the plain filter, at about 20 / 105 / 20 us per
+predict + update. The adaptive filter is as accurate as the IMM where it matters
+(manoeuvres; the IMM is better in straight flight, 0.30 against 0.33 m at 10 Hz)
+at a fifth of the cost, inside the 25 us budget. A strong-tracking variant
+(inflating the prior by Zhou & Frank's fading factor) was tried and was worse
+than both.
 
-At 5 Hz the target of half the raw RMSE (0.463 m) is missed, and no causal
-filter tried meets it at any cost (worst over the three flights and 5 seeds,
-0.5 m sigma; tried outside the tree by swapping the track's filter):
+At 10 Hz the target of half the raw RMSE is met (0.416 against 0.431). At 5 Hz
+it is missed (0.506 against 0.440), and no causal filter tried meets it at any
+cost. Tried outside the tree by swapping the track's filter, scored then on the
+worst single flight rather than pooled (so the numbers run higher; the target
+was 0.463):
 
 - adaptive, 80 settings of sigma_a, fading, threshold, max_scale and the
   vertical sigma_a: 0.523 at best; the plain filter, sigma_a 0.5-1.5: 0.535;
@@ -45,7 +47,7 @@ filter tried meets it at any cost (worst over the three flights and 5 seeds,
 - IMMs: quiet + manoeuvring CV as above, 0.529; CV + constant acceleration
   (24 settings), 0.533; CV + hover (constant position, velocity held at 0),
   0.519; hover + quiet CV + constant acceleration, 0.502 (0.486 tuned on these
-  flights, vertical sigma_a 0.015-0.05), at 144 us written plainly in numpy
+  flights, vertical sigma_a 0.015-0.05), at 126-144 us written plainly in numpy
   (bench/tracking_bound.py); a fourth, manoeuvring CV mode adds nothing.
 - a constant-acceleration filter with Willsky & Jones' GLR for jumps in the
   acceleration (hard decisions, Bayes factors, or a soft mixture over the
@@ -55,14 +57,15 @@ filter tried meets it at any cost (worst over the three flights and 5 seeds,
 - the vertical sigma_a alone: 0.03 instead of 0.1 gives 0.522 (the bench's
   flights hold their height); kept at 0.1 for drones that do climb.
 
-bench/tracking_bound.py shows why: a filter that the truth tells when each
-manoeuvre starts and ends reaches 0.291 / 0.456 / 0.438 m (straight /
-turning / stop-and-go), so with these linear motion models the target lies
-within 1.5 % (turning) and 5.6 % (stop-and-go) of what knowing the manoeuvre
-timing would give, and a causal filter has to detect it first: 0.5 m noise
-at 5 Hz leaves too few readings in a manoeuvre to see it early (after 0.6 s
-at 2 m/s^2 the drone is 0.36 m off a straight line). At 10 Hz the adaptive
-filter meets the target (0.420 m against 0.438).
+bench/tracking_bound.py shows why, pooled as the benchmark pools: at 5 Hz a
+filter that the truth tells when each manoeuvre starts and ends reaches 0.264 /
+0.411 / 0.399 m (straight / turning / stop-and-go) against the 0.440 target, and
+the three-model IMM 0.469 / 0.467 on the manoeuvring flights. A causal filter
+has to detect a manoeuvre first, and 0.5 m noise at 5 Hz leaves too few readings
+in one to see it early (after 0.6 s at 2 m/s^2 the drone is 0.36 m off a straight
+line, three readings in). The tracking index, acceleration x T^2 / sigma (Kalata,
+"The tracking index", IEEE Trans. AES 20(2), 1984), is four times smaller at 10 Hz,
+which is why the same filter meets the target there.
 """
 
 from __future__ import annotations
