@@ -89,9 +89,11 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
               help="Restrict the trigger to the paper's configuration A, B or C.")
 @click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write guardian.tlog and decisions.jsonl here.")
+@click.option("--advisory", is_flag=True,
+              help="Decide, log and report, but never command the autopilot (daemon.commands.advisory).")
 @click.option("-v", "--verbose", is_flag=True, help="Log at debug level.")
 def run(connect: str, threats: str | None, config_path: Path | None, configuration: str | None,
-        log_dir: Path | None, verbose: bool) -> None:
+        log_dir: Path | None, advisory: bool, verbose: bool) -> None:
     """The onboard service: MAVLink in, risk and behaviours, rover modes out."""
     import logging
 
@@ -101,6 +103,8 @@ def run(connect: str, threats: str | None, config_path: Path | None, configurati
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     config = _load_guardian_config(config_path, configuration)
+    if advisory:
+        config = config.advisory()
     for url in filter(None, (connect, threats)):
         try:
             parse_endpoint(url)

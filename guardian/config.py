@@ -286,6 +286,8 @@ class CommandConfig(Frozen):
     ack_timeout_s: float = Field(0.5, gt=0)  # as MAVSDK: resend every 0.5 s ...
     ack_attempts: int = Field(4, ge=1, le=20)  # ... 4 sends, then TIMEOUT
     on_failure: Literal["hold", "report"] = "hold"  # a refused or unanswered mode change
+    # Decide, log and report (STATUSTEXT, COLLISION) but never command the autopilot: a first run beside a rover.
+    advisory: bool = False
 
 
 class SafetyConfig(Frozen):
@@ -321,6 +323,12 @@ class GuardianConfig(Frozen):
     behaviours: BehaviourConfig = BehaviourConfig()
     tracking: TrackingConfig = TrackingConfig()
     daemon: DaemonConfig = DaemonConfig()
+
+    def advisory(self) -> GuardianConfig:
+        """This configuration with daemon.commands.advisory on: guardian decides but never commands."""
+        daemon = self.daemon
+        commands = daemon.commands.model_copy(update={"advisory": True})
+        return self.model_copy(update={"daemon": daemon.model_copy(update={"commands": commands})})
 
     def with_configuration(self, name: str) -> GuardianConfig:
         """The trigger restricted to the paper's configuration A, B or C; PRESET keeps the preset's own."""

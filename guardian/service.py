@@ -22,7 +22,7 @@ from guardian.config import GuardianConfig, LatLon
 from guardian.core import GuardianCore
 from guardian.events import Behaviour, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
-from guardian.mavlink.commander import CommandingConfig, RoverCommander
+from guardian.mavlink.commander import CommandingConfig, RoverCommander, unsupported_autopilot
 from guardian.mavlink.framing import Framer, crc_ok, header_ids
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
 from guardian.mavlink.units import Geodetic, geodetic_from_ned, local_from_degE7, ned_from_geodetic
@@ -86,6 +86,8 @@ class GuardianService:
         self.last_own_at: float | None = None
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
+        # Why guardian only advises (decides, logs, reports, never commands), or None while it commands.
+        self.advisory: str | None = "set in the configuration" if daemon.commands.advisory else None
         self.next_heartbeat_at = 0.0
         self.next_collision_at = 0.0
         self.next_home_request_at = 0.0
@@ -175,7 +177,25 @@ class GuardianService:
         if self.started_at is None:
             self.started_at = now
             self._start_downloads(now)
+            if self.advisory is not None:
+                self._advise(self.advisory, now)
+        unsupported = unsupported_autopilot(status)
+        if unsupported is not None:
+            if self.advisory is None:
+                self.advisory = f"no command profile for {unsupported}"
+                self.counters["unsupported_autopilot"] += 1
+                self._advise(self.advisory, now)
+            return  # its mode numbers mean something else: the commander must not read them
         self.commander.on_status(status, now)
+
+    def _advise(self, reason: str, now: float) -> None:
+        self.records.append({"kind": "advisory", "link_t": now, "t": self.decoder.autopilot_t, "reason": reason})
+        self._notice(f"advisory only: {reason}", now, "critical")
+
+    @property
+    def commanding(self) -> bool:
+        """Whether guardian may command the autopilot now: not advisory, not degraded."""
+        return self.advisory is None and self.degraded is None
 
     def _link_message(self, message, now: float) -> None:
         kind = message.get_type()
@@ -238,7 +258,7 @@ class GuardianService:
             self.last_record_t = event.t
         if behaviour != self.behaviour:
             self._behaviour_changed(behaviour, now)
-        if intents and self.degraded is None:
+        if intents and self.commanding:
             self.commander.apply(intents, event.t, now)
 
     def _behaviour_changed(self, behaviour, now: float) -> None:
@@ -285,7 +305,7 @@ class GuardianService:
             self.degraded = problem
             self.records.append({"kind": "degraded", "link_t": now, "t": self.decoder.autopilot_t, "reason": problem})
             self._notice(f"degraded: {problem}", now, "critical")
-            if safety.degraded_action == "hold":
+            if safety.degraded_action == "hold" and self.advisory is None:
                 self.commander.hold_now(self.decoder.autopilot_t, now, problem)
         elif problem is None and self.degraded is not None:
             self.records.append({"kind": "recovered", "link_t": now, "t": self.decoder.autopilot_t})

@@ -30,6 +30,7 @@ def global_position(t_ms, north, east, down=0.0, home=HOME, vn=0.0, ve=0.0):
         mm_from_m(-down), int(round(vn * 100)), int(round(ve * 100)), 0, 9000)
 
 
-def heartbeat(mode=10, armed=True, vehicle_type=mavlink.MAV_TYPE_GROUND_ROVER):
+def heartbeat(mode=10, armed=True, vehicle_type=mavlink.MAV_TYPE_GROUND_ROVER,
+              autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA):
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-    return mavlink.MAVLink_heartbeat_message(vehicle_type, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, mode, 4, 3)
+    return mavlink.MAVLink_heartbeat_message(vehicle_type, autopilot, base, mode, 4, 3)

@@ -12,8 +12,9 @@ GOAL, REFUGE = (-4.0, 3.0), (6.0, -6.0)
 class ScriptedAutopilot:
     """Sends what a rover autopilot would and reads back what the guardian sends."""
 
-    def __init__(self, service):
+    def __init__(self, service, autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, vehicle_type=mavlink.MAV_TYPE_GROUND_ROVER):
         self.service = service
+        self.firmware = (autopilot, vehicle_type)  # what its heartbeats say it is
         self.autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.drone = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
         self.reader = mavlink.MAVLink(None)
@@ -27,6 +28,9 @@ class ScriptedAutopilot:
         self.tlog.append((stamp, packet))
         self.service.receive(packet, stamp / 1e6)  # as the daemon does: now is the log's timestamp
         return self.read()
+
+    def heartbeat(self):
+        return heartbeat(mode=self.mode, autopilot=self.firmware[0], vehicle_type=self.firmware[1])
 
     def poll(self, now):
         self.now = round(now * 1e6) / 1e6
@@ -47,7 +51,7 @@ class ScriptedAutopilot:
 
     def boot(self):
         """Heartbeat, home, then answer the mission and rally downloads."""
-        sent = self.send(heartbeat(mode=10))
+        sent = self.send(self.heartbeat())
         assert kinds(sent) == ["MISSION_REQUEST_LIST"]
         assert "COMMAND_LONG" in kinds(self.poll(0.0))  # REQUEST_MESSAGE for HOME_POSITION
         self.send(home_position())
@@ -79,7 +83,7 @@ def approach(pilot, start_t, seconds, start_m=8.0, speed=0.5, heartbeats=True, u
         t = start_t + k / 10
         ms = int(round(t * 1000))
         if heartbeats and k % 10 == 0:
-            out += pilot.send(heartbeat(mode=pilot.mode))
+            out += pilot.send(pilot.heartbeat())
         out += pilot.send(global_position(ms, 0.0, 0.0))
         north = start_m - speed * (t - start_t)
         moving = -speed if north > 0.2 else 0.0

@@ -72,3 +72,18 @@ def test_a_link_that_cannot_be_opened_is_a_clear_error():
     assert result.exit_code == 1
     assert "cannot open the link" in result.output and "guardian-no-such-port" in result.output
     assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("flags, advisory", [([], False), (["--advisory"], True)])
+def test_run_advisory_flag_reaches_the_daemon_config(monkeypatch, flags, advisory):
+    from click.testing import CliRunner
+
+    import guardian.daemon.runner as runner
+    from guardian.cli import main
+
+    seen = []
+    monkeypatch.setattr(runner, "run_daemon", lambda config, *_: seen.append(config) or 0)
+    result = CliRunner().invoke(main, ["run", "--connect", "udpin:127.0.0.1:14550", *flags])
+    assert result.exit_code == 0, result.output
+    (config,) = seen
+    assert config.daemon.commands.advisory is advisory

@@ -43,10 +43,16 @@ GCS_SYSTEM_ID = 255
 
 @dataclass(frozen=True, slots=True)
 class AutopilotStatus:
-    """The autopilot's HEARTBEAT: its mode (ArduPilot custom_mode) and whether it is armed."""
+    """The autopilot's HEARTBEAT: its mode (custom_mode), whether it is armed, and what it is.
+
+    ``autopilot`` (MAV_AUTOPILOT) and ``vehicle_type`` (MAV_TYPE) say how to read
+    the mode: custom_mode 4 is HOLD on ArduPilot Rover but GUIDED on ArduCopter.
+    """
 
     mode: int
     armed: bool
+    autopilot: int = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    vehicle_type: int = mavlink.MAV_TYPE_GROUND_ROVER
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,7 +108,7 @@ class TelemetryDecoder:
             if message.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
                 return []
             armed = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            return [AutopilotStatus(int(message.custom_mode), armed)]
+            return [AutopilotStatus(int(message.custom_mode), armed, int(message.autopilot), int(message.type))]
         if kind == "HOME_POSITION":
             return self._home(message)
         if kind == "GLOBAL_POSITION_INT":

@@ -37,6 +37,8 @@ ACK_NAMES = {
     mavlink.MAV_RESULT_IN_PROGRESS: "IN_PROGRESS",
 }
 GRIPPER_RELEASE = 0  # GRIPPER_ACTIONS.GRIPPER_ACTION_RELEASE
+#: What ArduPilot's Rover firmware reports itself as: a rover, or a boat (FRAME_CLASS 2); same modes.
+ROVER_TYPES = frozenset({mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SURFACE_BOAT})
 GROUND_SPEED = 1  # DO_CHANGE_SPEED param1: speed type
 
 
@@ -279,6 +281,30 @@ class RoverCommander:
             )
 
         return Step(f"SET_POSITION_TARGET {target[0]:.2f},{target[1]:.2f}", build)
+
+
+def unsupported_autopilot(status: AutopilotStatus) -> str | None:
+    """The autopilot's name if this commander's ArduPilot Rover mode numbers would be wrong for it, else None.
+
+    Mode numbers mean different things on other firmware: 4 is HOLD on Rover
+    but GUIDED on ArduCopter, and PX4 packs a main and a sub mode into
+    custom_mode. Commanding those with Rover's numbers would be unsafe.
+    """
+    if status.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and status.vehicle_type in ROVER_TYPES:
+        return None
+    autopilot = _enum_name("MAV_AUTOPILOT", status.autopilot)
+    vehicle = _enum_name("MAV_TYPE", status.vehicle_type)
+    return f"{autopilot} {vehicle}"
+
+
+FIRMWARE_NAMES = {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot", mavlink.MAV_AUTOPILOT_PX4: "PX4"}
+
+
+def _enum_name(enum: str, value: int) -> str:
+    if enum == "MAV_AUTOPILOT" and value in FIRMWARE_NAMES:
+        return FIRMWARE_NAMES[value]
+    entry = mavlink.enums[enum].get(value)
+    return entry.name.removeprefix(f"{enum}_") if entry is not None else f"{enum} {value}"
 
 
 def mode_name(mode: int | None) -> str:
