@@ -314,6 +314,8 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
               help="Home (the local origin): degrees, metres AMSL.")
 @click.option("--drone-position/--no-drone-position", default=True, show_default=True,
               help="The drone's own GLOBAL_POSITION_INT (system 2).")
+@click.option("--streams/--no-streams", "default_streams", default=True, show_default=True,
+              help="Stream the rover's telemetry unasked; off: HEARTBEAT only until asked, as a port with SRn_* = 0.")
 @click.option("--remote-id/--no-remote-id", default=False, show_default=True,
               help="The drone broadcasts Remote ID (OPEN_DRONE_ID_BASIC_ID / _LOCATION).")
 @click.option("--obstacle/--no-obstacle", default=False, show_default=True,
@@ -330,7 +332,7 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 @click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
               help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
 def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, linger_s, home, drone_position,
-        remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt, fault_seed,
+        default_streams, remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt, fault_seed,
         fault_direction) -> None:
     """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and a drone (system 2)."""
     from sim.autopilot import SimOptions
@@ -345,7 +347,8 @@ def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, aut
             faults=FaultConfig(loss=loss, latency_s=latency_ms / 1000, jitter_s=jitter_ms / 1000, duplicate=duplicate,
                                reorder=reorder, corrupt=corrupt),
             fault_seed=fault_seed, fault_direction=fault_direction,
-            options=SimOptions(drone_position=drone_position, remote_id=remote_id, obstacle=obstacle),
+            options=SimOptions(drone_position=drone_position, remote_id=remote_id, obstacle=obstacle,
+                               default_streams=default_streams),
         )
         serve(run)
     except (ConfigError, ValueError, OSError) as error:

@@ -290,6 +290,14 @@ class CommandConfig(Frozen):
     advisory: bool = False
 
 
+class StreamsConfig(Frozen):
+    """Telemetry guardian asks the autopilot for when it arrives at under half these rates (guardian/mavlink/streams.py)."""
+
+    request: bool = True  # false: take what the port's SRn_* rates give
+    position_hz: float = Field(10.0, gt=0, le=50)  # GLOBAL_POSITION_INT: own state
+    status_hz: float = Field(1.0, gt=0, le=50)  # SYS_STATUS (battery) and MISSION_CURRENT (mission changes)
+
+
 class SafetyConfig(Frozen):
     stale_telemetry_s: float = Field(3.0, gt=0)  # own state older than this: degraded
     heartbeat_timeout_s: float = Field(3.0, gt=0)  # autopilot heartbeat lost: degraded
@@ -309,6 +317,7 @@ class SigningConfig(Frozen):
 class DaemonConfig(Frozen):
     link: LinkConfig = LinkConfig()
     commands: CommandConfig = CommandConfig()
+    streams: StreamsConfig = StreamsConfig()
     safety: SafetyConfig = SafetyConfig()
     signing: SigningConfig = SigningConfig()
     # Decision records: every change (risk re-scored, behaviour, intents), else one per this period.

@@ -25,6 +25,7 @@ from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionS
 from guardian.mavlink.commander import CommandingConfig, RoverCommander, unsupported_autopilot
 from guardian.mavlink.framing import Framer, crc_ok, header_ids
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
+from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic, geodetic_from_ned, local_from_degE7, ned_from_geodetic
 from guardian.tracking.prediction import predict_encounter
 
@@ -76,6 +77,13 @@ class GuardianService:
         )
         self.downloads = {name: MissionDownloader(kind, link.system_id, link.autopilot_component)
                           for name, kind in MISSION_TYPES.items()}
+        streams = daemon.streams
+        self.streams = StreamRequester(
+            {mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: streams.position_hz,
+             mavlink.MAVLINK_MSG_ID_SYS_STATUS: streams.status_hz,
+             mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: streams.status_hz},
+            link.system_id, link.autopilot_component, ack_timeout_s=daemon.commands.ack_timeout_s,
+        ) if streams.request else None
         self.mission_total: int | None = None
         self.rally_after_mission = False
         self.loaded: dict[str, list] = {}  # downloaded items not yet placed (no home yet)
@@ -148,6 +156,9 @@ class GuardianService:
         return packets
 
     def handle_message(self, message, now: float) -> None:
+        if self.streams is not None and message.get_srcSystem() == self.decoder.own_system and (
+                message.get_srcComponent() == self.decoder.own_component):
+            self.streams.on_message(message.get_msgId())
         had_home = self.decoder.home is not None
         items = self.decoder.decode(message)
         if not had_home and self.decoder.home is not None:
@@ -200,6 +211,10 @@ class GuardianService:
     def _link_message(self, message, now: float) -> None:
         kind = message.get_type()
         if kind == "COMMAND_ACK":
+            if self.streams is not None and message.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                self._send(self.streams.on_ack(message))
+                self._flush_streams(now)
+                return
             self.commander.on_ack(message, now)
             return
         if kind == "STATUSTEXT":
@@ -286,6 +301,11 @@ class GuardianService:
             self._send(download.poll(now))
             self._download_progress(name, was_active, now)
         self._check_health(now)
+        if self.streams is not None and self.last_heartbeat_at is not None and (
+                now - self.last_heartbeat_at <= self.config.daemon.safety.heartbeat_timeout_s):
+            # Only while the autopilot is there to answer: a lost link is not a slow stream.
+            self._send(self.streams.poll(now))
+            self._flush_streams(now)
         if now >= self.next_collision_at and self.core.threat_positions and self.core.own is not None:
             self._send(self.collision_reports())
             self.next_collision_at = now + self.config.daemon.link.collision_period_s
@@ -403,6 +423,12 @@ class GuardianService:
         message = f"guardian: {text}"
         self.records.append({"kind": "status", "link_t": now, "t": self.decoder.autopilot_t, "text": message})
         self._send([mavlink.MAVLink_statustext_message(SEVERITY[severity], message[:STATUSTEXT_LEN].encode(), 0, 0)])
+
+    def _flush_streams(self, now: float) -> None:
+        for text in self.streams.take_notices():
+            self._notice(text, now, "warning")
+        for record in self.streams.take_records():
+            self.records.append({**record, "link_t": now, "t": self.decoder.autopilot_t})
 
     def _flush_commander(self, now: float) -> None:
         commander = self.commander

@@ -13,7 +13,8 @@ What it emulates (ArduPilot Rover 4.x, from ``Rover/GCS_Mavlink.cpp``,
 
 - system 1 component 1, HEARTBEAT with MAV_TYPE_GROUND_ROVER,
   MAV_AUTOPILOT_ARDUPILOTMEGA, the custom-mode flag and the Rover mode number;
-- default streams (no request needed) and SET_MESSAGE_INTERVAL /
+- default streams (no request needed; ``default_streams=False``: HEARTBEAT
+  only, as a port with SRn_* = 0) and SET_MESSAGE_INTERVAL /
   REQUEST_DATA_STREAM / REQUEST_MESSAGE;
 - COMMAND_LONG and COMMAND_INT, each answered with one COMMAND_ACK carrying
   the result ArduPilot gives (ACCEPTED, DENIED, FAILED, UNSUPPORTED);
@@ -132,6 +133,9 @@ class SimOptions:
     remote_id: bool = False  # the drone broadcasts OPEN_DRONE_ID_BASIC_ID / _LOCATION
     obstacle: bool = False  # the rover's sensor reports the drone as OBSTACLE_DISTANCE_3D
     drone_position_hz: float = 10.0
+    # Stream DEFAULT_RATES_HZ without being asked; off: HEARTBEAT only until a client asks,
+    # as an ArduPilot port whose SRn_* rates are 0 (often a companion computer's).
+    default_streams: bool = True
     remote_id_hz: float = 1.0
     obstacle_hz: float = 10.0
 
@@ -850,7 +854,8 @@ class RoverAutopilot:
         self._builders = builders | {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version}
         streams = {}
         for msg_id, hz in DEFAULT_RATES_HZ.items():
-            interval = 1.0 / hz if hz > 0 else 0.0
+            streamed = options.default_streams or msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT
+            interval = 1.0 / hz if hz > 0 and streamed else 0.0
             streams[(self.sysid, msg_id)] = _Stream(interval, 0.0, builders[msg_id], me, interval)
 
         def drone_every(hz: float, build, src=(drone_msgs.DRONE_SYSID, drone_msgs.DRONE_COMPID)) -> _Stream:

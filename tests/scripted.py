@@ -20,6 +20,8 @@ class ScriptedAutopilot:
         self.reader = mavlink.MAVLink(None)
         self.now = 0.0
         self.mode = 10
+        self.stream_requests = []  # (msg_id, interval_us) of each SET_MESSAGE_INTERVAL, answered ACCEPTED
+        self.stream_answer = mavlink.MAV_RESULT_ACCEPTED
         self.tlog = []  # (timestamp_us, packet) of everything the guardian received, as the daemon logs it
 
     def send(self, message, sender=None):
@@ -38,9 +40,17 @@ class ScriptedAutopilot:
         return self.read()
 
     def read(self):
-        out = []
+        """What the guardian sent, less the stream requests: those are answered here, as an autopilot would."""
+        out, requests = [], []
         for packet in self.service.take_outgoing():
-            out += self.reader.parse_buffer(packet) or []
+            for message in self.reader.parse_buffer(packet) or []:
+                if message.get_type() == "COMMAND_LONG" and message.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                    requests.append(message)
+                else:
+                    out.append(message)
+        for request in requests:
+            self.stream_requests.append((int(request.param1), request.param2))
+            out += self.send(mavlink.MAVLink_command_ack_message(request.command, self.stream_answer, 0, 0, 1, 191))
         return out
 
     def item(self, seq, north_east, command, mission_type):

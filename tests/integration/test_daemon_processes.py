@@ -164,3 +164,16 @@ def test_daemon_over_tcp_like_sitl_port_5760(tmp_path):
             records = wait_for_records(tmp_path, lambda r: loaded(r) and len(kinds(r, "decision")) >= 20, 30, daemon)
     assert kinds(records, "mission")[0]["goal"] and kinds(records, "refuges")[0]["refuges"]
     assert all(d["own"] is not None for d in kinds(records, "decision"))
+
+
+def test_a_sim_port_without_streams_is_asked_for_them(tmp_path):
+    """guardian sim --no-streams is an ArduPilot port with SRn_* = 0: only HEARTBEAT until guardian asks."""
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--autostart", "--speed", "4", "--set", "7", "--no-streams",
+                     "--config", PRESET) as sim:
+        with running_daemon(f"udpout:127.0.0.1:{sim.port('udpin')}", tmp_path, "--config", PRESET) as daemon:
+            records = wait_for_records(tmp_path, lambda r: len(kinds(r, "decision")) >= 20 and sum(
+                "ack" in s for s in kinds(r, "stream_request")) >= 3, 30, daemon)
+    answered = {r["message"]: r["ack"] for r in kinds(records, "stream_request") if "ack" in r}
+    assert answered == {"GLOBAL_POSITION_INT": "ACCEPTED", "SYS_STATUS": "ACCEPTED", "MISSION_CURRENT": "ACCEPTED"}
+    assert not kinds(records, "degraded")
+    assert all(d["own"] is not None for d in kinds(records, "decision"))

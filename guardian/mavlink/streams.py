@@ -1,0 +1,157 @@
+"""Asking the autopilot for the telemetry guardian needs, when it does not arrive by itself; sans-I/O.
+
+ArduPilot streams on a port only what its SRn_* parameters say, and a companion
+computer's port often has them at 0: then only HEARTBEAT comes, and guardian,
+seeing no own state, would go degraded and hold the rover. So guardian watches
+the rate of each message it needs from the autopilot. A message arriving at less
+than half its wanted rate over a window is asked for with MAV_CMD_SET_MESSAGE_INTERVAL
+(interval in microseconds; ArduPilot 4.0 and later, "Requesting Data From The
+Autopilot" in ArduPilot's developer docs). An autopilot that answers UNSUPPORTED
+(older firmware) gets REQUEST_DATA_STREAM for the message's stream group instead.
+A message already arriving fast enough is left alone: its rate belongs to
+whoever set it. A ground station may later reset the rates (ArduPilot: "Rates
+reverting to some fixed value"), so the watch goes on, and a message that falls
+short again is asked for again, ``attempts`` times at most in a row before
+guardian says it gives up on it. One request is in flight at a time; each waits
+``ack_timeout_s`` for its COMMAND_ACK.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.mavlink.commander import ACK_NAMES
+
+#: The REQUEST_DATA_STREAM group ArduPilot sends each message in (GCS_Common.cpp, its stream tables).
+STREAM_GROUPS = {
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: mavlink.MAV_DATA_STREAM_POSITION,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: mavlink.MAV_DATA_STREAM_EXTRA3,
+}
+SHORT_FRACTION = 0.5  # arriving at less than this share of the wanted rate: ask for it
+MIN_WINDOW_S = 1.0
+
+
+@dataclass
+class Watched:
+    """One message guardian needs: its wanted rate, and what has been seen and asked of it."""
+
+    msg_id: int
+    hz: float
+    window_s: float
+    window_start: float | None = None
+    count: int = 0
+    measured_hz: float | None = None
+    requests: int = 0  # in a row, since it last arrived fast enough
+    gave_up: bool = False
+    refused: str | None = None  # DENIED / FAILED: the autopilot will not send it this way
+
+    @property
+    def name(self) -> str:
+        return mavlink.mavlink_map[self.msg_id].msgname
+
+
+@dataclass
+class StreamRequester:
+    wanted_hz: dict[int, float]
+    target_system: int = 1
+    target_component: int = 1
+    ack_timeout_s: float = 1.0
+    attempts: int = 3
+    watched: dict[int, Watched] = field(init=False)
+    notices: list[str] = field(default_factory=list)
+    records: list[dict] = field(default_factory=list)
+    _queue: list[int] = field(default_factory=list)
+    _inflight: tuple[int, float] | None = None  # (msg_id, sent at)
+
+    def __post_init__(self) -> None:
+        # Long enough to see two messages at the wanted rate, so a 1 Hz message is not judged on one gap.
+        self.watched = {msg_id: Watched(msg_id, hz, max(MIN_WINDOW_S, 2.0 / hz)) for msg_id, hz in self.wanted_hz.items()}
+
+    def on_message(self, msg_id: int) -> None:
+        """One message from the autopilot (the caller checks who sent it)."""
+        watched = self.watched.get(msg_id)
+        if watched is not None:
+            watched.count += 1
+
+    def poll(self, now: float) -> list:
+        """Close the windows that are due, queue what falls short, and send or resend the next request."""
+        for watched in self.watched.values():
+            if watched.window_start is None:
+                watched.window_start, watched.count = now, 0
+            elif now - watched.window_start >= watched.window_s:
+                self._judge(watched, now)
+        out = []
+        if self._inflight is not None and now - self._inflight[1] >= self.ack_timeout_s:
+            msg_id = self._inflight[0]
+            self._inflight = None
+            self.records.append({"kind": "stream_request", "message": self.watched[msg_id].name, "ack": "TIMEOUT"})
+        if self._inflight is None and self._queue:
+            out.append(self._request(self._queue.pop(0), now))
+        return out
+
+    def _judge(self, watched: Watched, now: float) -> None:
+        watched.measured_hz = watched.count / (now - watched.window_start)
+        watched.window_start, watched.count = now, 0
+        if watched.measured_hz >= SHORT_FRACTION * watched.hz:
+            if watched.requests:
+                self.records.append({"kind": "stream_ok", "message": watched.name,
+                                     "measured_hz": round(watched.measured_hz, 2)})
+            watched.requests, watched.gave_up = 0, False
+            return
+        if watched.refused or watched.gave_up or watched.msg_id in self._queue:
+            return
+        if self._inflight is not None and self._inflight[0] == watched.msg_id:
+            return
+        if watched.requests >= self.attempts:
+            watched.gave_up = True
+            self.notices.append(f"{watched.name} still at {watched.measured_hz:.1f} Hz after "
+                                f"{watched.requests} requests; check the port's SRn_ rates")
+            return
+        if watched.requests == 0:
+            self.notices.append(f"{watched.name} at {watched.measured_hz:.1f} Hz: asking for {watched.hz:g} Hz")
+        self._queue.append(watched.msg_id)
+
+    def _request(self, msg_id: int, now: float):
+        watched = self.watched[msg_id]
+        watched.requests += 1
+        self._inflight = (msg_id, now)
+        self.records.append({"kind": "stream_request", "message": watched.name, "hz": watched.hz,
+                             "measured_hz": None if watched.measured_hz is None else round(watched.measured_hz, 2)})
+        return mavlink.MAVLink_command_long_message(
+            self.target_system, self.target_component, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+            float(msg_id), 1e6 / watched.hz, 0, 0, 0, 0, 0)
+
+    def on_ack(self, ack) -> list:
+        """COMMAND_ACK for SET_MESSAGE_INTERVAL; returns what to send instead if the autopilot lacks it."""
+        if ack.command != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL or self._inflight is None:
+            return []
+        if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            return []
+        watched = self.watched[self._inflight[0]]
+        self._inflight = None
+        result = ACK_NAMES.get(ack.result, str(ack.result))
+        self.records.append({"kind": "stream_request", "message": watched.name, "ack": result})
+        if ack.result == mavlink.MAV_RESULT_UNSUPPORTED and watched.msg_id in STREAM_GROUPS:
+            # Firmware before SET_MESSAGE_INTERVAL: the old per-group request (no ACK comes for it).
+            return [mavlink.MAVLink_request_data_stream_message(
+                self.target_system, self.target_component, STREAM_GROUPS[watched.msg_id],
+                max(1, round(watched.hz)), 1)]
+        if ack.result in (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED):
+            watched.refused = result
+            self.notices.append(f"autopilot refused to stream {watched.name}: {result}")
+        return []
+
+    def take_notices(self) -> list[str]:
+        out, self.notices = self.notices, []
+        return out
+
+    def take_records(self) -> list[dict]:
+        out, self.records = self.records, []
+        return out
+
+
+__all__ = ["STREAM_GROUPS", "StreamRequester", "Watched"]
