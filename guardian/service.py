@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig, LatLon
 from guardian.core import GuardianCore
-from guardian.events import Behaviour, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
+from guardian.events import Behaviour, GoTo, Hold, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
 from guardian.mavlink.commander import CommandingConfig, RoverCommander, unsupported_autopilot
 from guardian.mavlink.framing import Framer, crc_ok, header_ids
@@ -94,6 +94,8 @@ class GuardianService:
         self.last_own_at: float | None = None
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
+        self.armed: bool | None = None  # from the autopilot's HEARTBEAT; None until the first
+        self._disarmed_said = False
         # Why guardian only advises (decides, logs, reports, never commands), or None while it commands.
         self.advisory: str | None = "set in the configuration" if daemon.commands.advisory else None
         self.next_heartbeat_at = 0.0
@@ -197,6 +199,10 @@ class GuardianService:
                 self.counters["unsupported_autopilot"] += 1
                 self._advise(self.advisory, now)
             return  # its mode numbers mean something else: the commander must not read them
+        if status.armed and self.armed is False:
+            self.core.navigation = None  # armed again: send whatever the current behaviour asks for
+            self._disarmed_said = False
+        self.armed = status.armed
         self.commander.on_status(status, now)
 
     def _advise(self, reason: str, now: float) -> None:
@@ -274,7 +280,22 @@ class GuardianService:
         if behaviour != self.behaviour:
             self._behaviour_changed(behaviour, now)
         if intents and self.commanding:
-            self.commander.apply(intents, event.t, now)
+            self.commander.apply(self._movable(intents, now), event.t, now)
+
+    def _movable(self, intents: list, now: float) -> list:
+        """The intents a disarmed rover can take: none that move or hold it.
+
+        A disarmed rover cannot drive, and a GUIDED target left behind would
+        send it off the moment someone arms it; the core's navigation is reset
+        on arming, so the behaviour then in force is sent afresh.
+        """
+        if self.armed is not False:
+            return intents
+        kept = [i for i in intents if not isinstance(i, (GoTo, Hold))]
+        if len(kept) != len(intents) and not self._disarmed_said:
+            self._disarmed_said = True
+            self._notice(f"rover disarmed: not commanding {self.core.behaviour}", now, "warning")
+        return kept
 
     def _behaviour_changed(self, behaviour, now: float) -> None:
         assessment = self.core.assessment

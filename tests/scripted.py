@@ -20,6 +20,7 @@ class ScriptedAutopilot:
         self.reader = mavlink.MAVLink(None)
         self.now = 0.0
         self.mode = 10
+        self.armed = True
         self.stream_requests = []  # (msg_id, interval_us) of each SET_MESSAGE_INTERVAL, answered ACCEPTED
         self.stream_answer = mavlink.MAV_RESULT_ACCEPTED
         self.tlog = []  # (timestamp_us, packet) of everything the guardian received, as the daemon logs it
@@ -32,7 +33,7 @@ class ScriptedAutopilot:
         return self.read()
 
     def heartbeat(self):
-        return heartbeat(mode=self.mode, autopilot=self.firmware[0], vehicle_type=self.firmware[1])
+        return heartbeat(mode=self.mode, armed=self.armed, autopilot=self.firmware[0], vehicle_type=self.firmware[1])
 
     def poll(self, now):
         self.now = round(now * 1e6) / 1e6

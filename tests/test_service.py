@@ -115,3 +115,15 @@ def test_configured_goal_overrides_the_mission():
     scripted.boot()
     assert scripted.service.core.goal == pytest.approx((-9.0, 2.0), abs=0.02)
     assert LatLon(lat=place.lat_deg, lon=place.lon_deg) == config.daemon.goal
+
+
+def test_a_disarmed_rover_is_not_commanded_until_it_is_armed(pilot):
+    pilot.armed = False
+    sent = approach(pilot, 1.0, 16.0)
+    assert pilot.service.core.behaviour is Behaviour.FLEE
+    assert commands(sent) == []
+    assert [t for t in (m.text for m in sent if m.get_type() == "STATUSTEXT") if "disarmed" in t] == [
+        "guardian: rover disarmed: not commanding flee"]
+    pilot.armed = True
+    armed = approach(pilot, pilot.now + 0.1, 1.2, start_m=1.5, speed=0.0, until_command=True)
+    assert commands(armed) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0)]  # the flee, sent once it can drive
