@@ -161,10 +161,17 @@ class GuardianService:
         if self.streams is not None and message.get_srcSystem() == self.decoder.own_system and (
                 message.get_srcComponent() == self.decoder.own_component):
             self.streams.on_message(message.get_msgId())
-        had_home = self.decoder.home is not None
+        had_home, reboots, moved = self.decoder.home is not None, self.decoder.reboots, self.decoder.home_moved_m
         items = self.decoder.decode(message)
         if not had_home and self.decoder.home is not None:
             self._apply_places(now)
+        if self.decoder.reboots != reboots:
+            self.records.append({"kind": "autopilot_rebooted", "link_t": now, "t": self.decoder.autopilot_t})
+            self._notice("autopilot rebooted; reloading mission", now, "warning")
+            self._start_downloads(now)
+        if self.decoder.home_moved_m != moved:
+            self.records.append({"kind": "home_moved", "link_t": now, "t": self.decoder.autopilot_t,
+                                 "from_origin_m": round(self.decoder.home_moved_m, 2)})
         for item in items:
             if isinstance(item, OwnState):
                 self.last_own_at = now

@@ -142,3 +142,26 @@ def test_threat_reports_that_cannot_be_placed_are_counted():
                                                                 0.5, 30.0)
     assert decoder.decode(received(out_of_range)) == []
     assert decoder.rejected == {"adsb_vehicle_unusable": 1, "obstacle_distance_3d_unusable": 1}
+
+
+def test_an_autopilot_reboot_restarts_its_clock_and_core_time_carries_on():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(600_000, 0.0, 0.0)))  # 10 minutes up
+    (rebooted,) = decoder.decode(received(global_position(2_000, 1.0, 0.0)))  # up again for 2 s
+    (after,) = decoder.decode(received(global_position(2_500, 1.5, 0.0)))
+    assert decoder.reboots == 1 and "autopilot_clock_went_backwards" not in decoder.rejected
+    assert rebooted.t == pytest.approx(600.0) and after.t == pytest.approx(600.5)
+    assert after.position[0] == pytest.approx(1.5, abs=0.01)
+
+
+def test_the_origin_stays_at_the_first_home_when_the_autopilot_moves_its_home():
+    from guardian.mavlink.units import Geodetic
+
+    decoder = decoder_with_home()
+    origin = decoder.home
+    moved = geodetic_from_ned(3.0, 4.0, 0.0, HOME)  # as Rover does while disarmed, or on DO_SET_HOME
+    decoder.decode(received(home_position(Geodetic(moved.lat_deg, moved.lon_deg, HOME.alt_m))))
+    assert decoder.home == origin
+    assert decoder.home_moved_m == pytest.approx(5.0, abs=0.01)
+    (own,) = decoder.decode(received(global_position(1_000, 2.0, -1.0)))
+    assert own.position[:2] == pytest.approx((2.0, -1.0), abs=0.01)  # still about the first home

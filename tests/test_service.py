@@ -127,3 +127,13 @@ def test_a_disarmed_rover_is_not_commanded_until_it_is_armed(pilot):
     pilot.armed = True
     armed = approach(pilot, pilot.now + 0.1, 1.2, start_m=1.5, speed=0.0, until_command=True)
     assert commands(armed) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0)]  # the flee, sent once it can drive
+
+
+def test_an_autopilot_reboot_is_said_and_its_mission_loaded_again(pilot):
+    from .mavlink_helpers import global_position
+
+    approach(pilot, 10.0, 1.0)  # the autopilot has been up for 10 s
+    sent = pilot.send(global_position(500, 0.0, 0.0))  # ... and is up again for half a second
+    assert "MISSION_REQUEST_LIST" in kinds(sent)
+    assert "guardian: autopilot rebooted; reloading mission" in [m.text for m in sent if m.get_type() == "STATUSTEXT"]
+    assert pilot.service.core.own.t == pytest.approx(10.9)  # the core's time did not go back

@@ -5,13 +5,23 @@ Time: the core runs on the autopilot's clock. Own-state messages carry it
 seen, since a threat's own clock (another system's boot time) means nothing
 here. Replaying a log therefore reproduces the live run's times exactly.
 
-Positions: GLOBAL_POSITION_INT and friends convert to local NED about the
-autopilot's HOME_POSITION (units.ned_from_geodetic); until home is known no
-position is passed on, so every event the core sees is in one frame.
+A reboot of the autopilot starts its clock again from 0; a jump back of more
+than REBOOT_JUMP_S is taken for one, and the core's time carries on from where
+it was (``reboots`` counts them). A smaller step back is a late or duplicated
+message, dropped as such.
+
+Positions: GLOBAL_POSITION_INT and friends convert to local NED about the first
+HOME_POSITION the autopilot reports (units.ned_from_geodetic); until it is known
+no position is passed on, so every event the core sees is in one frame. That
+origin then stays put: ArduPilot Rover moves its home while disarmed
+(``Rover::update_home``) and on DO_SET_HOME, and a moving origin would shift the
+goal and refuges, placed once, against everything placed later.
+``home_moved_m`` says how far the autopilot's home now is from the origin.
 """
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass
 
@@ -25,6 +35,7 @@ from guardian.mavlink.units import (
     local_from_degE7,
     m_from_cm,
     m_from_mm,
+    ned_from_geodetic,
     rad_from_cdeg,
     valid_lat_lon,
 )
@@ -39,6 +50,7 @@ WANTED_MESSAGE_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for na
 UNKNOWN_HEADING_CDEG = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 UNKNOWN_BATTERY = -1  # BATTERY_STATUS / SYS_STATUS battery_remaining when unknown
 GCS_SYSTEM_ID = 255
+REBOOT_JUMP_S = 5.0  # a step back in time_boot_ms larger than this: the autopilot rebooted
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,8 +95,11 @@ class TelemetryDecoder:
         self.own_component = own_component
         self.threat_systems = threat_systems  # None: any other system that reports a position
         self.friendly_systems = friendly_systems
-        self.home: Geodetic | None = None
+        self.home: Geodetic | None = None  # the local frame's origin: the first home reported
+        self.home_moved_m = 0.0
         self.autopilot_t: float | None = None
+        self.reboots = 0
+        self._clock_offset_s = 0.0  # added to time_boot_ms after a reboot, so core time runs on
         self.battery_pct: float | None = None
         self.rejected: Counter[str] = Counter()
 
@@ -131,7 +146,12 @@ class TelemetryDecoder:
         if not valid_lat_lon(lat, lon) or (message.latitude == 0 and message.longitude == 0):
             self.rejected["home_position_invalid"] += 1
             return []
-        self.home = Geodetic(lat, lon, m_from_mm(message.altitude))
+        reported = Geodetic(lat, lon, m_from_mm(message.altitude))
+        if self.home is None:
+            self.home = reported
+        else:
+            north, east, _ = ned_from_geodetic(reported, self.home)
+            self.home_moved_m = math.hypot(north, east)
         return []
 
     def _own_position(self, message) -> list[Event]:
@@ -144,9 +164,13 @@ class TelemetryDecoder:
         return [OwnState(self.autopilot_t, local, velocity, heading, self.battery_pct)]
 
     def _clock(self, time_boot_ms: int) -> None:
-        t = time_boot_ms / 1000.0
+        t = time_boot_ms / 1000.0 + self._clock_offset_s
         if self.autopilot_t is not None and t < self.autopilot_t:
-            # A reboot, or a late duplicate: the core's time never runs backwards.
+            if self.autopilot_t - t > REBOOT_JUMP_S:
+                self.reboots += 1
+                self._clock_offset_s = self.autopilot_t - time_boot_ms / 1000.0
+                return  # this message is the new clock's zero, at the core's present
+            # A late duplicate or a reordered packet: the core's time never runs backwards.
             self.rejected["autopilot_clock_went_backwards"] += 1
             return
         self.autopilot_t = t
