@@ -57,6 +57,19 @@ was 0.463):
 - the vertical sigma_a alone: 0.03 instead of 0.1 gives 0.522 (the bench's
   flights hold their height); kept at 0.1 for drones that do climb.
 
+Later, pooled as the benchmark now pools (target 0.440 at 5 Hz; current 0.506),
+around ~450 settings of variants on the adaptive scheme: a fading mean of the
+innovation vector (a bias detector) alone, 0.74 or worse (once the noise rises
+the bias vanishes and the track lags again); the NIS scheme plus a bias term,
+noise along the bias direction, slow release, velocity-block inflation and a
+zero-velocity update when hovering, 0.491; along- and cross-track decoupling,
+0.488; hard detection followed by a burst of noise, 0.492; horizontal-only
+scaling, 0.498. Told the manoeuvre timing exactly, a filter switching between a
+quiet and a manoeuvring sigma_a reaches only 0.452 on stop-and-go; with hovers
+zeroed as well it needs every manoeuvre seen within about 0.6 s (0.437), while a
+bias detector set for 2 % false alarms in straight flight sees a 2 m/s^2 start
+after 1.2 s (median) at 5 Hz, and a stop-and-go acceleration lasts 1.5 s.
+
 bench/tracking_bound.py shows why, pooled as the benchmark pools: at 5 Hz a
 filter that the truth tells when each manoeuvre starts and ends reaches 0.264 /
 0.411 / 0.399 m (straight / turning / stop-and-go) against the 0.440 target, and
