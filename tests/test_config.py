@@ -35,6 +35,9 @@ def write(tmp_path, text, name="bad.toml"):
         ("[tracking]\nenable = true\n", "tracking.enable", "unknown key"),
         ("[tracking.adaptive]\nmax_scale = 0.5\n", "tracking.adaptive.max_scale", "greater than or equal to 1"),
         ("[risk.closing]\nhorizon_s = 0\n", "risk.closing.horizon_s", "greater than 0"),
+        ("[daemon.streams]\nposition_hz = 0\n", "daemon.streams.position_hz", "greater than 0"),
+        ("[daemon.streams]\nposition_hz = 400\n", "daemon.streams.position_hz", "less than or equal to 50"),
+        ("[daemon.commands]\nadvisory = 'maybe'\n", "daemon.commands.advisory", "valid boolean"),
     ],
 )
 def test_guardian_config_errors_name_file_key_and_reason(tmp_path, text, key, reason):
