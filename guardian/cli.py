@@ -98,23 +98,54 @@ def run(connect: str, threats: str | None, config_path: Path | None, configurati
     import logging
 
     from guardian.daemon.runner import run_daemon
-    from guardian.daemon.transport import parse_endpoint
 
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     config = _load_guardian_config(config_path, configuration)
     if advisory:
         config = config.advisory()
+    sys.exit(_on_links(connect, threats, lambda: run_daemon(config, connect, threats, log_dir)))
+
+
+def _on_links(connect: str, threats: str | None, start):
+    """``start()`` once both link strings parse; a link that cannot be opened is a clear error, not a traceback."""
+    from guardian.daemon.transport import parse_endpoint
+
     for url in filter(None, (connect, threats)):
         try:
             parse_endpoint(url)
         except ValueError as error:
             raise click.BadParameter(str(error)) from None
     try:
-        status = run_daemon(config, connect, threats, log_dir)
+        return start()
     except OSError as error:  # a port that cannot be opened or bound (pyserial's errors are OSErrors too)
         raise click.ClickException(f"cannot open the link: {error}") from None
-    sys.exit(status)
+
+
+@main.command()
+@click.option("--connect", required=True, metavar="URL", help="The autopilot's MAVLink endpoint, as for `guardian run`.")
+@click.option("--threats", metavar="URL", default=None, help="A second link that carries threat sources.")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A preset file (the link, streams and signing settings matter here).")
+@click.option("--seconds", type=click.FloatRange(min=1, max=600), default=5.0, show_default=True,
+              help="How long to listen.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the findings as JSON here.")
+def check(connect: str, threats: str | None, config_path: Path | None, seconds: float, json_path: Path | None) -> None:
+    """Listen to a rover's link without commanding it; say whether guardian could protect it (exit 1 if not)."""
+    from guardian.check import format_readiness, readiness
+    from guardian.daemon.runner import run_for
+
+    config = _load_guardian_config(config_path, None).advisory()
+    status, service = _on_links(connect, threats, lambda: run_for(config, connect, threats, seconds))
+    if status != 0:
+        raise click.ClickException("the check stopped on an error; see the log above")
+    report = readiness(service, seconds)
+    click.echo(format_readiness(report))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(report, indent=2) + "\n")
+    sys.exit(0 if report["ready"] else 1)
 
 
 def _load_guardian_config(config_path: Path | None, configuration: str | None):

@@ -95,6 +95,7 @@ class GuardianService:
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
         self.armed: bool | None = None  # from the autopilot's HEARTBEAT; None until the first
+        self.autopilot_status: AutopilotStatus | None = None  # its last HEARTBEAT
         self._disarmed_said = False
         # Why guardian only advises (decides, logs, reports, never commands), or None while it commands.
         self.advisory: str | None = "set in the configuration" if daemon.commands.advisory else None
@@ -175,6 +176,7 @@ class GuardianService:
         for item in items:
             if isinstance(item, OwnState):
                 self.last_own_at = now
+                self.counters["own_states"] += 1
                 self._decide(item, now)
             elif isinstance(item, ThreatPosition):
                 self.core.handle(item, item.t)
@@ -194,6 +196,8 @@ class GuardianService:
 
     def _autopilot_status(self, status: AutopilotStatus, now: float) -> None:
         self.last_heartbeat_at = now
+        self.autopilot_status = status
+        self.counters["autopilot_heartbeats"] += 1
         if self.started_at is None:
             self.started_at = now
             self._start_downloads(now)

@@ -173,3 +173,18 @@ class Daemon:
 def run_daemon(config: GuardianConfig, connect: str, threats: str | None, log_dir: Path | None) -> int:
     daemon = Daemon(config, connect, threats, log_dir)
     return asyncio.run(daemon.run())
+
+
+def run_for(config: GuardianConfig, connect: str, threats: str | None, seconds: float,
+            log_dir: Path | None = None) -> tuple[int, GuardianService]:
+    """The daemon for ``seconds`` (or until a signal), then stopped as on SIGTERM; its status and its service."""
+    daemon = Daemon(config, connect, threats, log_dir)
+
+    async def timed() -> int:
+        running = asyncio.create_task(daemon.run())
+        done, _ = await asyncio.wait({running}, timeout=seconds)
+        if not done and daemon.stopping is not None:
+            daemon.stopping.set()
+        return await running
+
+    return asyncio.run(timed()), daemon.service

@@ -46,6 +46,8 @@ class Watched:
     count: int = 0
     measured_hz: float | None = None
     requests: int = 0  # in a row, since it last arrived fast enough
+    asked: int = 0  # requests in all
+    answer: str | None = None  # the last request's COMMAND_ACK result, or TIMEOUT
     gave_up: bool = False
     refused: str | None = None  # DENIED / FAILED: the autopilot will not send it this way
 
@@ -88,6 +90,7 @@ class StreamRequester:
         if self._inflight is not None and now - self._inflight[1] >= self.ack_timeout_s:
             msg_id = self._inflight[0]
             self._inflight = None
+            self.watched[msg_id].answer = "TIMEOUT"
             self.records.append({"kind": "stream_request", "message": self.watched[msg_id].name, "ack": "TIMEOUT"})
         if self._inflight is None and self._queue:
             out.append(self._request(self._queue.pop(0), now))
@@ -118,6 +121,7 @@ class StreamRequester:
     def _request(self, msg_id: int, now: float):
         watched = self.watched[msg_id]
         watched.requests += 1
+        watched.asked += 1
         self._inflight = (msg_id, now)
         self.records.append({"kind": "stream_request", "message": watched.name, "hz": watched.hz,
                              "measured_hz": None if watched.measured_hz is None else round(watched.measured_hz, 2)})
@@ -133,7 +137,7 @@ class StreamRequester:
             return []
         watched = self.watched[self._inflight[0]]
         self._inflight = None
-        result = ACK_NAMES.get(ack.result, str(ack.result))
+        result = watched.answer = ACK_NAMES.get(ack.result, str(ack.result))
         self.records.append({"kind": "stream_request", "message": watched.name, "ack": result})
         if ack.result == mavlink.MAV_RESULT_UNSUPPORTED and watched.msg_id in STREAM_GROUPS:
             # Firmware before SET_MESSAGE_INTERVAL: the old per-group request (no ACK comes for it).

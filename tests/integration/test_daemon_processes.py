@@ -177,3 +177,27 @@ def test_a_sim_port_without_streams_is_asked_for_them(tmp_path):
     assert answered == {"GLOBAL_POSITION_INT": "ACCEPTED", "SYS_STATUS": "ACCEPTED", "MISSION_CURRENT": "ACCEPTED"}
     assert not kinds(records, "degraded")
     assert all(d["own"] is not None for d in kinds(records, "decision"))
+
+
+def test_check_says_ready_against_the_sim_and_not_ready_against_silence(tmp_path):
+    def check(port):
+        return subprocess.run(
+            [sys.executable, "-m", "guardian.cli", "check", "--connect", f"udpout:127.0.0.1:{port}", "--seconds", "3",
+             "--json", str(tmp_path / "check.json")],
+            capture_output=True, text=True, timeout=30)
+
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--no-streams", "--config", PRESET) as sim:
+        ready = check(sim.port("udpin"))
+        modes = []
+        with mavutil.mavlink_connection(f"udpout:127.0.0.1:{sim.port('udpin')}", source_system=255) as ground:
+            ground.mav.heartbeat_send(6, 8, 0, 0, 0)
+            beat = ground.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+            modes.append(beat.custom_mode)
+    assert ready.returncode == 0, ready.stdout + ready.stderr
+    assert "ready:     yes" in ready.stdout and "asked for: GLOBAL_POSITION_INT (ACCEPTED)" in ready.stdout
+    assert json.loads((tmp_path / "check.json").read_text())["ready"] is True
+    assert modes == [4]  # the check commanded nothing: the rover is still in HOLD
+    with running_sim("--listen", "udpin:127.0.0.1:0", "--config", PRESET) as sim:
+        port = sim.port("udpin")
+    silent = check(port)  # the sim is gone: nobody answers
+    assert silent.returncode == 1 and "no HEARTBEAT from system 1 component 1" in silent.stdout

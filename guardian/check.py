@@ -1,0 +1,104 @@
+"""``guardian check``: what a rover's MAVLink link gives guardian, and whether guardian could protect it.
+
+The daemon runs for a few seconds in advisory mode (it commands nothing; it may
+ask for telemetry streams, as it always does), then :func:`readiness` reads
+what its service saw. Ready means guardian could protect the rover: the
+autopilot is one it can command, its own position arrives at the rate guardian
+asks for, home and a delivery goal are known, and the link is not degraded.
+Everything else it found (refuges, threats in view, signing, rejected input)
+is reported as notes.
+"""
+
+from __future__ import annotations
+
+import math
+
+from guardian.mavlink.commander import mode_name, unsupported_autopilot
+from guardian.service import GuardianService
+
+
+def readiness(service: GuardianService, seconds: float) -> dict:
+    """The check's findings from a service that ran for ``seconds``; JSON-ready."""
+    config = service.config.daemon
+    link = config.link
+    counters, core, decoder = service.counters, service.core, service.decoder
+    problems: list[str] = []
+    status = service.autopilot_status
+    if status is None:
+        autopilot = f"no HEARTBEAT from system {link.system_id} component {link.autopilot_component}"
+        problems.append(autopilot)
+    else:
+        unsupported = unsupported_autopilot(status)
+        kind = unsupported or "ArduPilot Rover"
+        mode = mode_name(status.mode) if unsupported is None else f"custom mode {status.mode}"
+        autopilot = (f"{kind}, {'armed' if status.armed else 'disarmed'}, {mode}, "
+                     f"{counters['autopilot_heartbeats'] / seconds:.1f} Hz heartbeat")
+        if unsupported is not None:
+            problems.append(f"no command profile for {unsupported}: guardian could only advise")
+    wanted_hz = config.streams.position_hz
+    own_hz = counters["own_states"] / seconds
+    own_state = f"GLOBAL_POSITION_INT at {own_hz:.1f} Hz"
+    if core.own is not None and core.own.battery_pct is not None:
+        own_state += f", battery {core.own.battery_pct:.0f} %"
+    if own_hz < 0.5 * wanted_hz:
+        problems.append(f"own position at {own_hz:.1f} Hz, under half of {wanted_hz:g} Hz")
+    home = decoder.home
+    if home is None:
+        problems.append("no HOME_POSITION")
+    if core.goal is None:
+        problems.append("no delivery goal (no mission waypoint, and daemon.goal is not set)")
+    if service.degraded is not None:
+        problems.append(f"degraded: {service.degraded}")
+    own = core.own.position if core.own is not None else None
+    threats = {threat_id: round(math.dist(p[:2], own[:2]), 1) if own is not None else None
+               for threat_id, p in core.threat_positions.items()}
+    streams = {} if service.streams is None else {
+        w.name: {"asked": w.asked, "answer": w.answer,
+                 "last_window_hz": None if w.measured_hz is None else round(w.measured_hz, 2)}
+        for w in service.streams.watched.values() if w.asked}
+    rejected = dict(decoder.rejected) | dict(core.rejected)
+    for key in ("bad_data", "unknown_message_id", "unsigned_or_badly_signed", "garbage_bytes"):
+        if counters[key]:
+            rejected[key] = counters[key]
+    return {
+        "ready": not problems,
+        "problems": problems,
+        "seconds": seconds,
+        "autopilot": autopilot,
+        "own_state": own_state,
+        "streams_asked": streams,
+        "home": None if home is None else [round(home.lat_deg, 7), round(home.lon_deg, 7), round(home.alt_m, 1)],
+        "mission": None if core.goal is None else {"goal_north_east_m": [round(v, 1) for v in core.goal]},
+        "refuges": len(core.refuges),
+        "threats": threats,
+        "signing": "signed" if config.signing.key is not None else "off",
+        "rejected": rejected,
+    }
+
+
+def format_readiness(report: dict) -> str:
+    home = report["home"]
+    goal = report["mission"]["goal_north_east_m"] if report["mission"] else None
+    threats = ", ".join(f"{tid} at {d} m" if d is not None else tid for tid, d in report["threats"].items())
+    rejected = ", ".join(f"{k} {v}" for k, v in sorted(report["rejected"].items()))
+    asked = ", ".join(f"{name} ({s['answer'] or 'no answer yet'})" for name, s in report["streams_asked"].items())
+    lines = [
+        f"autopilot: {report['autopilot']}",
+        f"own state: {report['own_state']}",
+        f"asked for: {asked or 'nothing (all arrived unasked)'}",
+        f"home:      {'-' if home is None else f'{home[0]:.7f}, {home[1]:.7f}, {home[2]:.1f} m'}",
+        f"goal:      {'-' if goal is None else f'{goal[0]:.1f} m north, {goal[1]:.1f} m east of home'}",
+        f"refuges:   {report['refuges']} rally point(s)",
+        f"threats:   {threats or 'none in view'}",
+        f"signing:   {report['signing']}",
+        f"rejected:  {rejected or 'nothing'}",
+    ]
+    if report["ready"]:
+        lines.append(f"ready:     yes (after {report['seconds']:g} s)")
+    else:
+        lines.append(f"ready:     no (after {report['seconds']:g} s)")
+        lines += [f"  - {problem}" for problem in report["problems"]]
+    return "\n".join(lines)
+
+
+__all__ = ["format_readiness", "readiness"]

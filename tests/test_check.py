@@ -1,0 +1,48 @@
+"""guardian check: the findings from what a service saw (the daemon part is in tests/integration)."""
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.check import format_readiness, readiness
+from guardian.config import GuardianConfig
+from guardian.service import GuardianService
+
+from .scripted import ScriptedAutopilot, approach
+
+
+def checked(firmware=(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER), seconds=4.0):
+    pilot = ScriptedAutopilot(GuardianService(GuardianConfig().advisory(), np.random.default_rng(0)), *firmware)
+    pilot.boot()
+    approach(pilot, 0.1, seconds - 0.1, start_m=12.0)
+    return readiness(pilot.service, seconds)
+
+
+def test_a_rover_that_gives_everything_is_ready():
+    report = checked()
+    assert report["ready"] and report["problems"] == []
+    assert report["autopilot"].startswith("ArduPilot Rover, armed, AUTO, ")
+    assert report["own_state"].startswith("GLOBAL_POSITION_INT at 9.")
+    assert report["mission"] and report["refuges"] == 1
+    assert list(report["threats"]) == ["mavlink:2"] and 8.0 < report["threats"]["mavlink:2"] < 12.0
+    # The script sends no SYS_STATUS or MISSION_CURRENT: guardian asked for them.
+    assert set(report["streams_asked"]) == {"SYS_STATUS", "MISSION_CURRENT"}
+    assert format_readiness(report).splitlines()[-1] == "ready:     yes (after 4 s)"
+
+
+def test_an_autopilot_guardian_cannot_command_is_not_ready():
+    report = checked(firmware=(mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER))
+    assert not report["ready"]
+    assert report["problems"] == ["no command profile for PX4 GROUND_ROVER: guardian could only advise"]
+
+
+def test_silence_is_not_ready_and_says_what_is_missing():
+    report = readiness(GuardianService(GuardianConfig(), np.random.default_rng(0)), 2.0)
+    assert not report["ready"]
+    assert report["problems"] == [
+        "no HEARTBEAT from system 1 component 1",
+        "own position at 0.0 Hz, under half of 10 Hz",
+        "no HOME_POSITION",
+        "no delivery goal (no mission waypoint, and daemon.goal is not set)",
+    ]
+    text = format_readiness(report)
+    assert "ready:     no (after 2 s)" in text and "  - no HOME_POSITION" in text
