@@ -20,7 +20,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig, LatLon
 from guardian.core import GuardianCore
-from guardian.events import Behaviour, GoTo, Hold, MissionGoal, OwnState, Refuges, ThreatPosition, Tick, Vec2
+from guardian.events import (
+    Behaviour, GoTo, Hold, MissionGoal, OwnState, Refuges, ThreatDetection, ThreatPosition, Tick, Vec2,
+)
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
 from guardian.mavlink.commander import CommandingConfig, RoverCommander, unsupported_autopilot
 from guardian.mavlink.framing import Framer, crc_ok, header_ids
@@ -178,7 +180,7 @@ class GuardianService:
                 self.last_own_at = now
                 self.counters["own_states"] += 1
                 self._decide(item, now)
-            elif isinstance(item, ThreatPosition):
+            elif isinstance(item, (ThreatPosition, ThreatDetection)):
                 self.core.handle(item, item.t)
                 if self.core.own is not None:
                     # Decide now rather than at the next own state: reaction latency counts from here.

@@ -95,12 +95,13 @@ def test_invalid_coordinates_are_refused_with_a_reason():
     assert decoder.rejected["own_position_invalid_lat_lon"] == 2
 
 
-def test_clock_going_backwards_does_not_move_core_time_back():
+def test_a_late_own_position_is_dropped_and_core_time_never_goes_back():
     decoder = decoder_with_home()
     decoder.decode(received(global_position(9_000, 0.0, 0.0)))
-    (late,) = decoder.decode(received(global_position(8_000, 0.0, 0.0)))
-    assert late.t == pytest.approx(9.0)
+    assert decoder.decode(received(global_position(8_000, 5.0, 0.0))) == []  # late: its position is stale
     assert decoder.rejected["autopilot_clock_went_backwards"] == 1
+    (fresh,) = decoder.decode(received(global_position(9_100, 0.1, 0.0)))
+    assert fresh.t == pytest.approx(9.1)
 
 
 def test_ground_station_heartbeat_from_the_autopilot_ids_is_not_a_mode():

@@ -98,3 +98,18 @@ def test_guardian_requiring_signatures_ignores_an_unsigned_autopilot():
         pair.step()
     assert pair.service.core.own is None and pair.service.started_at is None
     assert pair.service.counters["unsigned_or_badly_signed"] > 50
+
+
+def test_obstacle_sensor_detections_alone_are_tracked_and_acted_on():
+    """No drone position on the link: only the rover's OBSTACLE_DISTANCE_3D, anonymous, to be associated."""
+    tracked = CAMPAIGN.guardian_for("A").model_copy(update={"tracking": CAMPAIGN.guardian_for("A").tracking.model_copy(
+        update={"enabled": True})})
+    pair = GuardianSimPair.for_set(tracked, CAMPAIGN.world_for("persistent"), 10, drone_position=False, obstacle=True)
+    pair.run_until_mission_loaded()
+    pair.start_delivery()
+    end = pair.run_encounter()
+    core = pair.service.core
+    assert core.threats.events["confirmed"] >= 1
+    assert all(tid.startswith("track:") for tid in core.threats.tracks)
+    assert [str(c.current) for c in core.trigger.changes][0] in ("flee", "protean")
+    assert end["outcome"] in ("goal", "captured")

@@ -155,7 +155,8 @@ class TelemetryDecoder:
         return []
 
     def _own_position(self, message) -> list[Event]:
-        self._clock(message.time_boot_ms)
+        if not self._clock(message.time_boot_ms):
+            return []  # a late packet: its position is older than what the core already has
         local = self._local(message.lat, message.lon, message.alt, "own_position")
         if local is None:
             return []
@@ -163,17 +164,19 @@ class TelemetryDecoder:
         heading = 0.0 if message.hdg == UNKNOWN_HEADING_CDEG else rad_from_cdeg(message.hdg)
         return [OwnState(self.autopilot_t, local, velocity, heading, self.battery_pct)]
 
-    def _clock(self, time_boot_ms: int) -> None:
+    def _clock(self, time_boot_ms: int) -> bool:
+        """Advance the autopilot clock; False for a message older than the clock (late, reordered)."""
         t = time_boot_ms / 1000.0 + self._clock_offset_s
         if self.autopilot_t is not None and t < self.autopilot_t:
             if self.autopilot_t - t > REBOOT_JUMP_S:
                 self.reboots += 1
                 self._clock_offset_s = self.autopilot_t - time_boot_ms / 1000.0
-                return  # this message is the new clock's zero, at the core's present
+                return True  # this message is the new clock's zero, at the core's present
             # A late duplicate or a reordered packet: the core's time never runs backwards.
             self.rejected["autopilot_clock_went_backwards"] += 1
-            return
+            return False
         self.autopilot_t = t
+        return True
 
     def _battery(self, remaining: int) -> None:
         if remaining == UNKNOWN_BATTERY:

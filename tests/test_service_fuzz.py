@@ -1,0 +1,79 @@
+"""Every message guardian reads, with field values drawn from their whole ranges (NaN and inf for floats):
+the service never raises, its core time never runs backwards, and it still works afterwards."""
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.config import GuardianConfig
+from guardian.mavlink.codec import WANTED_MESSAGE_IDS
+from guardian.service import GuardianService
+
+from .mavlink_helpers import global_position, heartbeat, home_position
+
+INT_RANGES = {"int8_t": (-2**7, 2**7 - 1), "uint8_t": (0, 2**8 - 1), "int16_t": (-2**15, 2**15 - 1),
+              "uint16_t": (0, 2**16 - 1), "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1),
+              "int64_t": (-2**63, 2**63 - 1), "uint64_t": (0, 2**64 - 1)}
+FLOATS = (math.nan, math.inf, -math.inf, 0.0, -1.0, 1e30, -1e30)
+
+
+def random_value(rng, kind, length):
+    if kind == "char":
+        return bytes(rng.integers(0, 256, size=length, dtype=np.uint8)) if length else b"x"
+    if kind in ("float", "double"):
+        pick = lambda: float(rng.choice(FLOATS)) if rng.random() < 0.3 else float(rng.normal(0, 1e4))  # noqa: E731
+    else:
+        low, high = INT_RANGES[kind]
+        extremes = (low, high, 0)
+        pick = lambda: int(rng.choice(extremes)) if rng.random() < 0.3 else int(  # noqa: E731
+            rng.integers(low, high, endpoint=True, dtype=np.uint64 if low == 0 else np.int64))
+    return [pick() for _ in range(length)] if length else pick()
+
+
+def random_message(rng, msg_class):
+    values = [random_value(rng, kind, length)
+              for kind, length in zip(msg_class.fieldtypes, msg_class.array_lengths)]
+    return msg_class(*values)
+
+
+SEEDS = 3  # 40 ran clean when this was written; raise it to search harder
+
+
+@pytest.mark.parametrize("tracking", [False, True], ids=["latest-readings", "tracked"])
+@pytest.mark.parametrize("seed", range(SEEDS))
+def test_random_field_values_never_break_the_service(seed, tracking):
+    rng = np.random.default_rng(seed)
+    classes = [mavlink.mavlink_map[i] for i in sorted(WANTED_MESSAGE_IDS)]
+    config = GuardianConfig.model_validate({"tracking": {"enabled": tracking}})
+    service = GuardianService(config, np.random.default_rng(0))
+    senders = [mavlink.MAVLink(None, srcSystem=s, srcComponent=c) for s, c in ((1, 1), (2, 1), (255, 190), (1, 191))]
+    autopilot = senders[0]
+    service.receive(bytes(heartbeat().pack(autopilot)), 0.0)
+    service.receive(bytes(home_position().pack(autopilot)), 0.0)
+    last_t = -math.inf
+    for k in range(1500):
+        now = k * 0.01
+        message = random_message(rng, classes[rng.integers(len(classes))])
+        sender = senders[rng.integers(len(senders))]
+        try:
+            packet = bytes(message.pack(sender))
+        except Exception:  # pymavlink cannot pack some draws (out-of-range floats in a packed int): not a packet
+            continue
+        service.receive(packet, now)
+        if k % 10 == 0:
+            # A sane own state now and then, so that what follows is judged against a located rover.
+            service.receive(bytes(global_position(int(now * 1000) + 60_000, 1.0, 2.0).pack(autopilot)), now)
+            service.poll(now)
+        service.take_outgoing()
+        service.take_records()
+        if service.core.own is not None:
+            assert service.core.own.t >= last_t
+            last_t = service.core.own.t
+    # Still alive: a sane heartbeat and position are taken as ever.
+    service.receive(bytes(heartbeat().pack(autopilot)), 20.0)
+    before = service.counters["own_states"]
+    # Far behind whatever clock the fuzz left: taken as a reboot, so it counts whatever that clock is.
+    service.receive(bytes(global_position(0, 1.0, 2.0).pack(autopilot)), 20.0)
+    assert service.counters["own_states"] == before + 1
