@@ -72,6 +72,7 @@ AUTOPILOT_MODES = (RoverMode.AUTO, RoverMode.RTL, RoverMode.GUIDED)  # MAV_MODE_
 FIRMWARE_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL  # Rover 4.5.7
 SPEED_MIN = 0.05  # AR_WPNAV_SPEED_MIN: DO_CHANGE_SPEED below this fails
 MIN_INTERVAL_S = 0.02  # the fastest any stream goes (50 Hz)
+UINT16_MAX = 0xFFFF
 GOAL_SNAP_M = 0.02  # degE7 quantisation is under 1.2 cm anywhere; see _nav_point
 SIGNING_REPORT_S = 1.0  # at most one signing STATUSTEXT per simulated second
 
@@ -905,7 +906,7 @@ class RoverAutopilot:
         stream.interval = interval
 
     def _get_message_interval(self, msg_id: float, channel, peer) -> tuple[int, list[Out]]:
-        if not math.isfinite(msg_id):
+        if not (math.isfinite(msg_id) and 0 <= msg_id <= UINT16_MAX):  # MESSAGE_INTERVAL.message_id is a uint16
             self.counters.bad_fields += 1
             return mavlink.MAV_RESULT_DENIED, []
         stream = self._streams.get((self.sysid, int(msg_id)))
