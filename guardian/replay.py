@@ -68,6 +68,11 @@ def recorded_config(log_dir: Path) -> tuple[GuardianConfig, int] | None:
     return None
 
 
+#: A gap between records longer than this is replayed as one step of time, not polled through every
+#: POLL_PERIOD_S: a live guardian logs its own heartbeat every second, so only a foreign or damaged log has one.
+MAX_POLLED_GAP_S = 60.0
+
+
 def replay(data: bytes, config: GuardianConfig, seed: int = 0) -> ReplayResult:
     service = GuardianService(config, np.random.default_rng(seed))
     guardian = (config.daemon.link.system_id, config.daemon.link.component_id)
@@ -76,8 +81,8 @@ def replay(data: bytes, config: GuardianConfig, seed: int = 0) -> ReplayResult:
     next_poll: float | None = None
     for record in reader:
         now = record.timestamp_us / 1e6
-        if next_poll is None:
-            next_poll = now
+        if next_poll is None or now - next_poll > MAX_POLLED_GAP_S:
+            next_poll = now  # a long silence in the log (no live daemon leaves one): time passes in one step
         while next_poll <= now:  # the daemon's timer, on the log's clock
             service.poll(next_poll)
             next_poll += POLL_PERIOD_S

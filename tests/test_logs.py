@@ -195,3 +195,25 @@ def test_a_false_length_with_an_unknown_id_does_not_swallow_good_records():
     reader = TlogReader(bytes(data))
     assert [r.message.time_boot_ms for r in reader] == [0, 200, 300]
     assert [(s.offset, s.reason.split(":")[0]) for s in reader.skipped] == [(offsets(frames)[1], "corrupt packet")]
+
+
+YEAR_2500_US = 16_725_225_600_000_000
+
+
+@pytest.mark.parametrize("damaged", [0, 2, 4], ids=["first", "middle", "last"])
+def test_one_damaged_timestamp_far_ahead_loses_only_its_own_record(damaged):
+    frames = packets(5)
+    data = bytearray(tlog_bytes(frames))
+    at = offsets(frames)[damaged]
+    data[at:at + TIMESTAMP.size] = TIMESTAMP.pack(YEAR_2500_US)
+    reader = TlogReader(bytes(data))
+    assert [r.message.time_boot_ms for r in reader] == [k * 100 for k in range(5) if k != damaged]
+    (skipped,) = reader.skipped
+    assert skipped.offset == at and "timestamp jumps" in skipped.reason
+
+
+def test_a_real_gap_in_the_clock_is_kept():
+    frames = packets(5)
+    data = tlog_bytes(frames[:2]) + tlog_bytes(frames[2:], start=T0 + 2 * 3_600_000_000)  # two hours later
+    reader = TlogReader(data)
+    assert [r.message.time_boot_ms for r in reader] == [0, 100, 200, 300, 400] and reader.skipped == []

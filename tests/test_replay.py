@@ -1,6 +1,7 @@
 """Replay: the same log and configuration give the same decisions; another configuration shows where it differs."""
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -88,3 +89,35 @@ def test_empty_log_is_reported_and_exit_status_says_so(tmp_path):
     log.write_bytes(b"")
     result = CliRunner().invoke(main, ["replay", str(log)])
     assert result.exit_code == EXIT_SKIPPED and "byte 0: skipped: empty log" in result.output
+
+
+def test_a_long_silence_in_a_log_is_one_step_of_time_not_thousands_of_polls():
+    entries, _ = record_session()
+    half = len(entries) // 2
+    resumed_us = entries[half][0] + 2 * 3_600_000_000  # the second half two hours later
+    shifted = entries[:half] + [(stamp + 2 * 3_600_000_000, packet) for stamp, packet in entries[half:]]
+    result = replay(tlog_bytes(shifted), CONFIG, seed=0)
+    assert result.skipped == []
+    degraded = [r for r in result.records if r["kind"] == "degraded"]
+    assert degraded and degraded[0]["link_t"] == resumed_us / 1e6  # judged when time next moved, at once
+
+
+@pytest.mark.parametrize("seed", range(8))  # 60 ran clean when this was written
+def test_randomly_damaged_logs_replay_what_is_left(seed):
+    """Bit flips, a cut, inserted garbage or a hole: replay reads on, reports the damage, and decides."""
+    entries, _ = record_session()
+    data = bytearray(tlog_bytes(entries))
+    rng = np.random.default_rng(seed)
+    at = int(rng.integers(len(data) // 4, 3 * len(data) // 4))  # damage in the middle: a good head and tail
+    if seed % 4 == 0:
+        for spot in rng.integers(at, len(data), size=20):
+            data[spot] ^= 1 << int(rng.integers(8))
+    elif seed % 4 == 1:
+        del data[at:]
+    elif seed % 4 == 2:
+        data[at:at] = bytes(rng.integers(0, 256, size=200, dtype=np.uint8))
+    else:
+        del data[at:at + 300]
+    result = replay(bytes(data), CONFIG, seed=0)
+    assert result.skipped, "damage went unreported"
+    assert result.messages > 100 and any(r["kind"] == "decision" for r in result.records)

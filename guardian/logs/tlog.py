@@ -26,6 +26,9 @@ from guardian.mavlink.framing import V1_MAGIC, V2_MAGIC, crc_ok, header_ids, pac
 TIMESTAMP = struct.Struct(">Q")
 #: How far apart two neighbouring records' clocks may plausibly be when resynchronising (1 day).
 RESYNC_WINDOW_US = 86_400_000_000
+#: A record this far ahead of the one before (1 hour) must be borne out by the record after it, or its
+#: timestamp is taken for damage: a live link logs something every second (guardian's own heartbeat).
+JUMP_US = 3_600_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,10 +111,33 @@ class TlogReader:
                 continue
             if last_us is not None and timestamp_us < last_us:
                 self.skipped.append(Skipped(offset, f"timestamp goes backwards by {last_us - timestamp_us} us"))
+            elif (last_us is None or timestamp_us - last_us > JUMP_US) and not self._borne_out(
+                    timestamp_us, last_us, start + length):
+                ahead = "" if last_us is None else f" {timestamp_us - last_us} us ahead"
+                self.skipped.append(Skipped(offset, f"timestamp jumps{ahead} and the next record's does not"))
             else:
                 last_us = timestamp_us
                 yield Record(offset, timestamp_us, packet, message, msg_id, system, component)
             offset = start + length
+
+    def _borne_out(self, timestamp_us: int, last_us: int | None, next_offset: int) -> bool:
+        """False for a timestamp far from the one before (or, for the first record, from those after) that the
+        next records' do not follow: one damaged clock, which would otherwise swallow every later record."""
+        following = self._timestamps_after(next_offset, 2)
+        if not following:
+            return last_us is None  # nothing after it to agree: a lone first record stands, a last jump does not
+        return any(abs(t - timestamp_us) <= JUMP_US for t in following)
+
+    def _timestamps_after(self, offset: int, count: int) -> list[int]:
+        """The timestamps of the next ``count`` records that check, from ``offset`` on."""
+        found = []
+        while len(found) < count:
+            offset = self._resync(offset, None)
+            if offset >= len(self.data):
+                break
+            found.append(TIMESTAMP.unpack_from(self.data, offset)[0])
+            offset += TIMESTAMP.size + packet_length(self.data, offset + TIMESTAMP.size)
+        return found
 
     def _resync(self, offset: int, last_us: int | None) -> int:
         """The next offset that looks like a record: a plausible timestamp followed by a packet that checks.
