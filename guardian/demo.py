@@ -50,10 +50,16 @@ class DemoPlan:
     time_limit_s: float = 180.0  # wall seconds for the whole encounter
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
+def free_udp_ports(count: int) -> list[int]:
+    """``count`` distinct free loopback ports: every probe stays bound until all are chosen, so none repeats."""
+    probes = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(count)]
+    try:
+        for probe in probes:
+            probe.bind(("127.0.0.1", 0))
+        return [probe.getsockname()[1] for probe in probes]
+    finally:
+        for probe in probes:
+            probe.close()
 
 
 @dataclass
@@ -132,7 +138,7 @@ def run_demo(plan: DemoPlan) -> dict:
     plan.out.mkdir(parents=True, exist_ok=True)
     for stale in ("guardian.tlog", "decisions.jsonl"):
         (plan.out / stale).unlink(missing_ok=True)
-    guardian_port, operator_port = free_udp_port(), free_udp_port()
+    guardian_port, operator_port = free_udp_ports(2)
     processes = Processes()
     sim_log = open(plan.out / "sim.log", "w")
     daemon_log = open(plan.out / "guardian.log", "w")
