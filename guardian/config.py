@@ -320,7 +320,7 @@ class DaemonConfig(Frozen):
     streams: StreamsConfig = StreamsConfig()
     safety: SafetyConfig = SafetyConfig()
     signing: SigningConfig = SigningConfig()
-    # Decision records: every change (risk re-scored, behaviour, intents), else one per this period.
+    # Decision records: every change (a factor's value, behaviour, intents), else one per this period.
     decision_log_period_s: float = Field(0.2, ge=0)
     goal: LatLon | None = None  # overrides the mission's last waypoint
     refuges: tuple[LatLon, ...] | None = None  # override the rally points

@@ -282,7 +282,8 @@ class GuardianService:
         assessment_before = self.core.assessment
         intents = self.core.handle(event, event.t)
         behaviour = self.core.behaviour
-        rescored = self.core.assessment.contributions is not assessment_before.contributions
+        # By value: a factor re-sampled to the same risk is no change, and the log stays small at high rates.
+        rescored = self.core.assessment.contributions != assessment_before.contributions
         due = event.t - self.last_record_t >= self.config.daemon.decision_log_period_s - 1e-9
         if intents or behaviour != self.behaviour or rescored or (isinstance(event, OwnState) and due):
             # A record whenever anything changed, and otherwise at the log period (paths for the plots).
