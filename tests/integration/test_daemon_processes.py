@@ -55,7 +55,11 @@ def test_demo_runs_an_encounter_and_its_log_replays_to_the_same_decisions(tmp_pa
     replayed = [r for r in same.records if r["link_t"] <= stop_t]  # telemetry may still arrive while stopping
     assert behaviour_changes(replayed) == behaviour_changes(recorded)
     assert commands_of(replayed) == commands_of(recorded)
-    assert [r for r in replayed if r["kind"] == "decision"] == [r for r in recorded if r["kind"] == "decision"]
+    live_decisions = [r for r in recorded if r["kind"] == "decision"]
+    replayed_decisions = [r for r in replayed if r["kind"] == "decision"]
+    first_difference = next(((a, b) for a, b in zip(live_decisions, replayed_decisions) if a != b), None)
+    assert first_difference is None and len(live_decisions) == len(replayed_decisions), (
+        f"{len(live_decisions)} live, {len(replayed_decisions)} replayed; first difference {first_difference}")
 
     calm = tmp_path / "calm.toml"
     calm.write_text("[trigger]\nenabled = ['flee']\n[trigger.thresholds]\nflee = 900\nprotean = 950\nrefuge = 990\n")
