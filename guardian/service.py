@@ -204,13 +204,13 @@ class GuardianService:
             self.started_at = now
             self._start_downloads(now)
             if self.advisory is not None:
-                self._advise(self.advisory, now)
+                self._advise(self.advisory, now, "notice")  # as asked: worth a line, not an alarm
         unsupported = unsupported_autopilot(status)
         if unsupported is not None:
             if self.advisory is None:
                 self.advisory = f"no command profile for {unsupported}"
                 self.counters["unsupported_autopilot"] += 1
-                self._advise(self.advisory, now)
+                self._advise(self.advisory, now, "critical")
             return  # its mode numbers mean something else: the commander must not read them
         if status.armed and self.armed is False:
             self.core.navigation = None  # armed again: send whatever the current behaviour asks for
@@ -218,9 +218,9 @@ class GuardianService:
         self.armed = status.armed
         self.commander.on_status(status, now)
 
-    def _advise(self, reason: str, now: float) -> None:
+    def _advise(self, reason: str, now: float, severity: str) -> None:
         self.records.append({"kind": "advisory", "link_t": now, "t": self.decoder.autopilot_t, "reason": reason})
-        self._notice(f"advisory only: {reason}", now, "critical")
+        self._notice(f"advisory only: {reason}", now, severity)
 
     @property
     def commanding(self) -> bool:

@@ -81,3 +81,14 @@ def test_an_ardupilot_boat_is_commanded_as_a_rover():
     sent = approach(pilot, 1.0, 16.0, until_command=True)
     assert commands(sent) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0)]
     assert pilot.service.advisory is None
+
+
+@pytest.mark.parametrize("config, firmware, severity", [
+    (GuardianConfig().advisory(), (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER),
+     mavlink.MAV_SEVERITY_NOTICE),
+    (GuardianConfig(), PX4, mavlink.MAV_SEVERITY_CRITICAL),
+], ids=["asked-for", "unsupported"])
+def test_advisory_asked_for_is_a_notice_and_forced_is_critical(config, firmware, severity):
+    pilot = ScriptedAutopilot(GuardianService(config, np.random.default_rng(0)), *firmware)
+    (text,) = [m for m in pilot.send(pilot.heartbeat()) if m.get_type() == "STATUSTEXT"]
+    assert text.text.startswith("guardian: advisory only: ") and text.severity == severity
