@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from guardian.mavlink.commander import mode_name, unsupported_autopilot
+from guardian.mavlink.streams import parameter_hint
 from guardian.service import GuardianService
 
 
@@ -52,10 +53,9 @@ def readiness(service: GuardianService, seconds: float) -> dict:
     own = core.own.position if core.own is not None else None
     threats = {threat_id: round(math.dist(p[:2], own[:2]), 1) if own is not None else None
                for threat_id, p in core.threat_positions.items()}
-    streams = {} if service.streams is None else {
-        w.name: {"asked": w.asked, "answer": w.answer,
-                 "last_window_hz": None if w.measured_hz is None else round(w.measured_hz, 2)}
-        for w in service.streams.watched.values() if w.asked}
+    asked = [] if service.streams is None else [w for w in service.streams.watched.values() if w.asked]
+    streams = {w.name: {"asked": w.asked, "answer": w.answer,
+                        "last_window_hz": None if w.measured_hz is None else round(w.measured_hz, 2)} for w in asked}
     rejected = dict(decoder.rejected) | dict(core.rejected)
     for key in ("bad_data", "unknown_message_id", "unsigned_or_badly_signed", "garbage_bytes"):
         if counters[key]:
@@ -67,6 +67,7 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         "autopilot": autopilot,
         "own_state": own_state,
         "streams_asked": streams,
+        "streams_hint": parameter_hint({w.msg_id: w.hz for w in asked}),
         "home": None if home is None else [round(home.lat_deg, 7), round(home.lon_deg, 7), round(home.alt_m, 1)],
         "mission": None if core.goal is None else {"goal_north_east_m": [round(v, 1) for v in core.goal]},
         "refuges": len(core.refuges),
@@ -86,6 +87,8 @@ def format_readiness(report: dict) -> str:
         f"autopilot: {report['autopilot']}",
         f"own state: {report['own_state']}",
         f"asked for: {asked or 'nothing (all arrived unasked)'}",
+        *([f"           on ArduPilot, {report['streams_hint']} on this port would send them unasked"]
+          if report["streams_hint"] else []),
         f"home:      {'-' if home is None else f'{home[0]:.7f}, {home[1]:.7f}, {home[2]:.1f} m'}",
         f"goal:      {'-' if goal is None else f'{goal[0]:.1f} m north, {goal[1]:.1f} m east of home'}",
         f"refuges:   {report['refuges']} rally point(s)",

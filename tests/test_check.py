@@ -26,6 +26,7 @@ def test_a_rover_that_gives_everything_is_ready():
     assert list(report["threats"]) == ["mavlink:2"] and 8.0 < report["threats"]["mavlink:2"] < 12.0
     # The script sends no SYS_STATUS or MISSION_CURRENT: guardian asked for them.
     assert set(report["streams_asked"]) == {"SYS_STATUS", "MISSION_CURRENT"}
+    assert report["streams_hint"] == "SRn_EXT_STAT >= 1"  # both are in ArduPilot's extended-status group
     assert format_readiness(report).splitlines()[-1] == "ready:     yes (after 4 s)"
 
 

@@ -122,3 +122,11 @@ def test_a_port_with_no_streams_is_brought_to_life_and_the_encounter_runs():
     assert result["outcome"] == "goal"  # as with streams on (tests/test_guardian_with_sim.py, set 10) ...
     assert any(r["kind"] == "command" and r["command"] == "DO_SET_MODE GUIDED" for r in records)  # ... by protean
     assert not any(r["kind"] == "degraded" for r in records)
+
+
+def test_the_parameter_hint_names_each_ardupilot_group_once_at_its_highest_rate():
+    from guardian.mavlink.streams import parameter_hint
+
+    assert parameter_hint({POSITION: 10.0, STATUS: 1.0, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 2.0}) == (
+        "SRn_POSITION >= 10, SRn_EXT_STAT >= 2")
+    assert parameter_hint({}) == ""

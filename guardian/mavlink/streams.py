@@ -31,6 +31,12 @@ STREAM_GROUPS = {
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: mavlink.MAV_DATA_STREAM_EXTRA3,
 }
+#: The ArduPilot parameter that sets each group's rate on port n (SRn_POSITION, ...), for the hint to set it.
+GROUP_PARAMETERS = {
+    mavlink.MAV_DATA_STREAM_POSITION: "POSITION",
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: "EXT_STAT",
+    mavlink.MAV_DATA_STREAM_EXTRA3: "EXTRA3",
+}
 SHORT_FRACTION = 0.5  # arriving at less than this share of the wanted rate: ask for it
 MIN_WINDOW_S = 1.0
 
@@ -158,4 +164,15 @@ class StreamRequester:
         return out
 
 
-__all__ = ["STREAM_GROUPS", "StreamRequester", "Watched"]
+def parameter_hint(asked: dict[int, float]) -> str:
+    """The SRn_* settings that would make these messages (id -> wanted Hz) come unasked on ArduPilot."""
+    rates: dict[str, float] = {}
+    for msg_id, hz in asked.items():
+        group = STREAM_GROUPS.get(msg_id)
+        if group in GROUP_PARAMETERS:
+            name = f"SRn_{GROUP_PARAMETERS[group]}"
+            rates[name] = max(rates.get(name, 0.0), hz)
+    return ", ".join(f"{name} >= {hz:g}" for name, hz in rates.items())
+
+
+__all__ = ["GROUP_PARAMETERS", "STREAM_GROUPS", "StreamRequester", "Watched", "parameter_hint"]
