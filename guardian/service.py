@@ -172,6 +172,8 @@ class GuardianService:
             self.records.append({"kind": "autopilot_rebooted", "link_t": now, "t": self.decoder.autopilot_t})
             self._notice("autopilot rebooted; reloading mission", now, "warning")
             self._start_downloads(now)
+            if self.streams is not None:
+                self.streams.restart()
         if self.decoder.home_moved_m != moved:
             self.records.append({"kind": "home_moved", "link_t": now, "t": self.decoder.autopilot_t,
                                  "from_origin_m": round(self.decoder.home_moved_m, 2)})

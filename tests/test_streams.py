@@ -130,3 +130,12 @@ def test_the_parameter_hint_names_each_ardupilot_group_once_at_its_highest_rate(
     assert parameter_hint({POSITION: 10.0, STATUS: 1.0, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 2.0}) == (
         "SRn_POSITION >= 10, SRn_EXT_STAT >= 2")
     assert parameter_hint({}) == ""
+
+
+def test_after_a_reboot_a_stream_given_up_on_is_asked_for_again():
+    requester = StreamRequester({POSITION: 10.0}, attempts=2, ack_timeout_s=0.5)
+    sent, _ = run(requester, 10.0)
+    assert len(sent) == 2 and requester.watched[POSITION].gave_up
+    requester.restart()  # the autopilot rebooted: what it was asked is forgotten
+    again, _ = run(requester, 1.5, start=10.1)
+    assert [m.param1 for m in again] == [POSITION]

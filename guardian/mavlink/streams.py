@@ -79,6 +79,13 @@ class StreamRequester:
         # Long enough to see two messages at the wanted rate, so a 1 Hz message is not judged on one gap.
         self.watched = {msg_id: Watched(msg_id, hz, max(MIN_WINDOW_S, 2.0 / hz)) for msg_id, hz in self.wanted_hz.items()}
 
+    def restart(self) -> None:
+        """The autopilot rebooted: the intervals it was asked for are gone, so anything short may be asked again."""
+        for watched in self.watched.values():
+            watched.requests, watched.gave_up, watched.window_start = 0, False, None
+        self._queue.clear()
+        self._inflight = None
+
     def on_message(self, msg_id: int) -> None:
         """One message from the autopilot (the caller checks who sent it)."""
         watched = self.watched.get(msg_id)
