@@ -17,6 +17,9 @@ from guardian.mavlink.commander import mode_name, unsupported_autopilot
 from guardian.mavlink.streams import parameter_hint
 from guardian.service import GuardianService
 
+MIN_RATE_SPAN_S = 0.5  # a shorter run of own states is too short to time
+OWN_STATE_GAP_S = 1.0  # silent this long at the end: the stream has stopped
+
 
 def readiness(service: GuardianService, seconds: float) -> dict:
     """The check's findings from a service that ran for ``seconds``; JSON-ready."""
@@ -37,7 +40,14 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         if unsupported is not None:
             problems.append(f"no command profile for {unsupported}: guardian could only advise")
     wanted_hz = config.streams.position_hz
-    own_hz = counters["own_states"] / seconds
+    own_count = counters["own_states"]
+    own_hz = own_count / seconds
+    first, last = service.first_own_at, service.last_own_at
+    if own_count >= 2 and last - first >= MIN_RATE_SPAN_S:
+        # Between the first and the last own state: a stream guardian had to ask for is judged as it flows.
+        own_hz = (own_count - 1) / (last - first)
+    if last is not None and service.polled_at is not None and service.polled_at - last > OWN_STATE_GAP_S:
+        problems.append(f"own position stopped {service.polled_at - last:.1f} s before the end")
     own_state = f"GLOBAL_POSITION_INT at {own_hz:.1f} Hz"
     if core.own is not None and core.own.battery_pct is not None:
         own_state += f", battery {core.own.battery_pct:.0f} %"

@@ -94,6 +94,8 @@ class GuardianService:
         self.counters: Counter[str] = Counter()
         self.started_at: float | None = None  # link time of the autopilot's first heartbeat
         self.last_own_at: float | None = None
+        self.first_own_at: float | None = None
+        self.polled_at: float | None = None  # link time of the last poll: the service's present
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
         self.armed: bool | None = None  # from the autopilot's HEARTBEAT; None until the first
@@ -180,6 +182,8 @@ class GuardianService:
         for item in items:
             if isinstance(item, OwnState):
                 self.last_own_at = now
+                if self.first_own_at is None:
+                    self.first_own_at = now
                 self.counters["own_states"] += 1
                 self._decide(item, now)
             elif isinstance(item, (ThreatPosition, ThreatDetection)):
@@ -323,6 +327,7 @@ class GuardianService:
     # -------------------------------------------------------------- time
 
     def poll(self, now: float) -> None:
+        self.polled_at = now
         if now >= self.next_heartbeat_at:
             status = mavlink.MAV_STATE_CRITICAL if self.degraded else mavlink.MAV_STATE_ACTIVE
             self._send([mavlink.MAVLink_heartbeat_message(

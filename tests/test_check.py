@@ -21,7 +21,7 @@ def test_a_rover_that_gives_everything_is_ready():
     report = checked()
     assert report["ready"] and report["problems"] == []
     assert report["autopilot"].startswith("ArduPilot Rover, armed, AUTO, ")
-    assert report["own_state"].startswith("GLOBAL_POSITION_INT at 9.")
+    assert report["own_state"] == "GLOBAL_POSITION_INT at 10.0 Hz"  # the script's rate
     assert report["mission"] and report["refuges"] == 1
     assert list(report["threats"]) == ["mavlink:2"] and 8.0 < report["threats"]["mavlink:2"] < 12.0
     # The script sends no SYS_STATUS or MISSION_CURRENT: guardian asked for them.
@@ -34,6 +34,15 @@ def test_an_autopilot_guardian_cannot_command_is_not_ready():
     report = checked(firmware=(mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER))
     assert not report["ready"]
     assert report["problems"] == ["no command profile for PX4 GROUND_ROVER: guardian could only advise"]
+
+
+def test_an_own_position_that_stops_is_not_ready():
+    pilot = ScriptedAutopilot(GuardianService(GuardianConfig().advisory(), np.random.default_rng(0)))
+    pilot.boot()
+    approach(pilot, 0.1, 2.0)
+    pilot.poll(4.0)  # two seconds of nothing since
+    report = readiness(pilot.service, 4.0)
+    assert "own position stopped 2.1 s before the end" in report["problems"]  # the last at 1.9 s
 
 
 def test_silence_is_not_ready_and_says_what_is_missing():
