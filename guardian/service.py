@@ -163,9 +163,6 @@ class GuardianService:
         return packets
 
     def handle_message(self, message, now: float) -> None:
-        if self.streams is not None and message.get_srcSystem() == self.decoder.own_system and (
-                message.get_srcComponent() == self.decoder.own_component):
-            self.streams.on_message(message.get_msgId())
         had_home, reboots, moved = self.decoder.home is not None, self.decoder.reboots, self.decoder.home_moved_m
         items = self.decoder.decode(message)
         if not had_home and self.decoder.home is not None:
@@ -346,7 +343,7 @@ class GuardianService:
         if self.streams is not None and self.last_heartbeat_at is not None and (
                 now - self.last_heartbeat_at <= self.config.daemon.safety.heartbeat_timeout_s):
             # Only while the autopilot is there to answer: a lost link is not a slow stream.
-            self._send(self.streams.poll(now))
+            self._send(self.streams.poll(now, self.decoder.autopilot_messages))
             self._flush_streams(now)
         if now >= self.next_collision_at and self.core.threat_positions and self.core.own is not None:
             self._send(self.collision_reports())

@@ -166,3 +166,11 @@ def test_the_origin_stays_at_the_first_home_when_the_autopilot_moves_its_home():
     assert decoder.home_moved_m == pytest.approx(5.0, abs=0.01)
     (own,) = decoder.decode(received(global_position(1_000, 2.0, -1.0)))
     assert own.position[:2] == pytest.approx((2.0, -1.0), abs=0.01)  # still about the first home
+
+
+def test_only_the_autopilots_messages_count_towards_its_stream_rates():
+    decoder = decoder_with_home()
+    decoder.decode(received(global_position(1_000, 0.0, 0.0)))
+    decoder.decode(received(global_position(1_000, 5.0, 0.0), system=2))  # the drone's: a threat, not a stream
+    decoder.decode(received(global_position(1_000, 0.0, 0.0), system=1, component=191))  # another component
+    assert decoder.autopilot_messages[mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] == 1

@@ -1,5 +1,7 @@
 """Asking the autopilot for telemetry that does not arrive by itself (guardian/mavlink/streams.py)."""
 
+from collections import Counter
+
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -17,44 +19,54 @@ def ack(result, command=mavlink.MAV_CMD_SET_MESSAGE_INTERVAL):
     return mavlink.MAVLink_command_ack_message(command, result, 0, 0, 1, 191)
 
 
-def run(requester, seconds, arrivals_hz=None, start=0.0, step=0.1):
-    """Poll every ``step`` s, the autopilot sending each message at arrivals_hz; returns what was sent."""
-    arrivals_hz = arrivals_hz or {}
-    sent, t = [], start
-    for k in range(int(round(seconds / step)) + 1):
-        t = round(start + k * step, 9)
-        for msg_id, hz in arrivals_hz.items():
-            if hz and k % max(1, round(1 / (hz * step))) == 0:
-                requester.on_message(msg_id)
-        sent += requester.poll(t)
-    return sent, t
+class Watch:
+    """A StreamRequester and the running count of what the autopilot sent, as the decoder keeps it."""
+
+    def __init__(self, wanted, **options):
+        self.requester = StreamRequester(wanted, **options)
+        self.arrived: Counter[int] = Counter()
+
+    def run(self, seconds, arrivals_hz=None, start=0.0, step=0.1):
+        """Poll every ``step`` s, the autopilot sending each message at arrivals_hz; returns what was sent."""
+        arrivals_hz = arrivals_hz or {}
+        sent = []
+        for k in range(int(round(seconds / step)) + 1):
+            t = round(start + k * step, 9)
+            for msg_id, hz in arrivals_hz.items():
+                if hz and k % max(1, round(1 / (hz * step))) == 0:
+                    self.arrived[msg_id] += 1
+            sent += self.requester.poll(t, self.arrived)
+        return sent
 
 
 def test_a_missing_stream_is_asked_for_at_its_rate_and_a_flowing_one_is_left_alone():
-    requester = StreamRequester({POSITION: 10.0, STATUS: 1.0})
-    sent, _ = run(requester, 1.05, {STATUS: 2.0})  # position silent for its 1 s window; status flowing
+    watch = Watch({POSITION: 10.0, STATUS: 1.0})
+    requester = watch.requester
+    sent = watch.run(1.05, {STATUS: 2.0})  # position silent for its 1 s window; status flowing
     (request,) = sent
     assert (request.command, request.param1, request.param2) == (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, POSITION, 1e5)
     assert (request.target_system, request.target_component) == (1, 1)
     assert requester.take_notices() == ["GLOBAL_POSITION_INT at 0.0 Hz: asking for 10 Hz"]
     requester.on_ack(ack(mavlink.MAV_RESULT_ACCEPTED))
-    later, _ = run(requester, 5.0, {POSITION: 10.0, STATUS: 2.0}, start=1.1)
+    later = watch.run(5.0, {POSITION: 10.0, STATUS: 2.0}, start=1.1)
     assert later == []  # both arrive fast enough now
     assert any(r["kind"] == "stream_ok" and r["message"] == "GLOBAL_POSITION_INT" for r in requester.take_records())
 
 
 def test_a_slow_stream_counts_as_short_and_one_request_flies_at_a_time():
-    requester = StreamRequester({POSITION: 10.0, STATUS: 1.0}, ack_timeout_s=5.0)
-    first, _ = run(requester, 2.05, {POSITION: 2.0})  # position at 2 Hz (under half of 10), status silent
+    watch = Watch({POSITION: 10.0, STATUS: 1.0}, ack_timeout_s=5.0)
+    requester = watch.requester
+    first = watch.run(2.05, {POSITION: 2.0})  # position at 2 Hz (under half of 10), status silent
     assert [m.param1 for m in first] == [POSITION]  # the status request waits for the position ACK
     assert requester.on_ack(ack(mavlink.MAV_RESULT_ACCEPTED)) == []
-    (second,) = requester.poll(2.1)
+    (second,) = requester.poll(2.1, watch.arrived)
     assert (second.param1, second.param2) == (STATUS, 1e6)
 
 
 def test_old_firmware_without_set_message_interval_gets_request_data_stream():
-    requester = StreamRequester({POSITION: 10.0})
-    run(requester, 1.05)
+    watch = Watch({POSITION: 10.0})
+    requester = watch.requester
+    watch.run(1.05)
     (fallback,) = requester.on_ack(ack(mavlink.MAV_RESULT_UNSUPPORTED))
     assert fallback.get_type() == "REQUEST_DATA_STREAM"
     assert (fallback.req_stream_id, fallback.req_message_rate, fallback.start_stop) == (
@@ -62,18 +74,20 @@ def test_old_firmware_without_set_message_interval_gets_request_data_stream():
 
 
 def test_a_refused_stream_is_reported_and_not_asked_for_again():
-    requester = StreamRequester({POSITION: 10.0})
-    run(requester, 1.05)
+    watch = Watch({POSITION: 10.0})
+    requester = watch.requester
+    watch.run(1.05)
     requester.take_notices()
     assert requester.on_ack(ack(mavlink.MAV_RESULT_DENIED)) == []
     assert requester.take_notices() == ["autopilot refused to stream GLOBAL_POSITION_INT: DENIED"]
-    again, _ = run(requester, 10.0, start=1.1)
+    again = watch.run(10.0, start=1.1)
     assert again == []
 
 
 def test_unanswered_requests_are_retried_then_given_up_with_a_notice():
-    requester = StreamRequester({POSITION: 10.0}, attempts=3, ack_timeout_s=1.0)
-    sent, _ = run(requester, 20.0)  # nothing ever arrives and nothing answers
+    watch = Watch({POSITION: 10.0}, attempts=3, ack_timeout_s=1.0)
+    requester = watch.requester
+    sent = watch.run(20.0)  # nothing ever arrives and nothing answers
     assert len(sent) == 3
     notices = requester.take_notices()
     assert notices[-1] == "GLOBAL_POSITION_INT still at 0.0 Hz after 3 requests; check the port's SRn_ rates"
@@ -81,8 +95,9 @@ def test_unanswered_requests_are_retried_then_given_up_with_a_notice():
 
 
 def test_other_acks_are_not_taken_for_stream_answers():
-    requester = StreamRequester({POSITION: 10.0})
-    run(requester, 1.05)
+    watch = Watch({POSITION: 10.0})
+    requester = watch.requester
+    watch.run(1.05)
     assert requester.on_ack(ack(mavlink.MAV_RESULT_DENIED, command=mavlink.MAV_CMD_DO_SET_MODE)) == []
     assert requester.take_notices() == ["GLOBAL_POSITION_INT at 0.0 Hz: asking for 10 Hz"]  # no refusal seen
 
@@ -133,9 +148,10 @@ def test_the_parameter_hint_names_each_ardupilot_group_once_at_its_highest_rate(
 
 
 def test_after_a_reboot_a_stream_given_up_on_is_asked_for_again():
-    requester = StreamRequester({POSITION: 10.0}, attempts=2, ack_timeout_s=0.5)
-    sent, _ = run(requester, 10.0)
+    watch = Watch({POSITION: 10.0}, attempts=2, ack_timeout_s=0.5)
+    requester = watch.requester
+    sent = watch.run(10.0)
     assert len(sent) == 2 and requester.watched[POSITION].gave_up
     requester.restart()  # the autopilot rebooted: what it was asked is forgotten
-    again, _ = run(requester, 1.5, start=10.1)
+    again = watch.run(1.5, start=10.1)
     assert [m.param1 for m in again] == [POSITION]

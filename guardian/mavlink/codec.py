@@ -102,6 +102,7 @@ class TelemetryDecoder:
         self._clock_offset_s = 0.0  # added to time_boot_ms after a reboot, so core time runs on
         self.battery_pct: float | None = None
         self.rejected: Counter[str] = Counter()
+        self.autopilot_messages: Counter[int] = Counter()  # by message id, all the autopilot sent (stream rates)
 
     def decode(self, message) -> list:
         kind = message.get_type()
@@ -113,6 +114,7 @@ class TelemetryDecoder:
             # Receivers and sensors: whoever forwards them (the autopilot, a peripheral), the threat is elsewhere.
             return self._threat_source(kind, message)
         if system == self.own_system and message.get_srcComponent() == self.own_component:
+            self.autopilot_messages[message.get_msgId()] += 1
             return self._from_autopilot(kind, message)
         return self._from_other(kind, system, message)
 

@@ -18,6 +18,7 @@ guardian says it gives up on it. One request is in flight at a time; each waits
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -49,7 +50,7 @@ class Watched:
     hz: float
     window_s: float
     window_start: float | None = None
-    count: int = 0
+    count_at_start: int = 0  # the autopilot's running count of this message when the window opened
     measured_hz: float | None = None
     requests: int = 0  # in a row, since it last arrived fast enough
     asked: int = 0  # requests in all
@@ -86,19 +87,16 @@ class StreamRequester:
         self._queue.clear()
         self._inflight = None
 
-    def on_message(self, msg_id: int) -> None:
-        """One message from the autopilot (the caller checks who sent it)."""
-        watched = self.watched.get(msg_id)
-        if watched is not None:
-            watched.count += 1
+    def poll(self, now: float, arrived: Mapping[int, int]) -> list:
+        """Close the windows that are due, queue what falls short, and send or resend the next request.
 
-    def poll(self, now: float) -> list:
-        """Close the windows that are due, queue what falls short, and send or resend the next request."""
+        ``arrived`` counts, by message id, everything the autopilot has sent so far (the decoder keeps it).
+        """
         for watched in self.watched.values():
             if watched.window_start is None:
-                watched.window_start, watched.count = now, 0
+                watched.window_start, watched.count_at_start = now, arrived.get(watched.msg_id, 0)
             elif now - watched.window_start >= watched.window_s:
-                self._judge(watched, now)
+                self._judge(watched, now, arrived.get(watched.msg_id, 0))
         out = []
         if self._inflight is not None and now - self._inflight[1] >= self.ack_timeout_s:
             msg_id = self._inflight[0]
@@ -109,9 +107,9 @@ class StreamRequester:
             out.append(self._request(self._queue.pop(0), now))
         return out
 
-    def _judge(self, watched: Watched, now: float) -> None:
-        watched.measured_hz = watched.count / (now - watched.window_start)
-        watched.window_start, watched.count = now, 0
+    def _judge(self, watched: Watched, now: float, count: int) -> None:
+        watched.measured_hz = (count - watched.count_at_start) / (now - watched.window_start)
+        watched.window_start, watched.count_at_start = now, count
         if watched.measured_hz >= SHORT_FRACTION * watched.hz:
             if watched.requests:
                 self.records.append({"kind": "stream_ok", "message": watched.name,
