@@ -129,3 +129,10 @@ def test_guardian_preset_and_campaigns_that_use_it():
     assert mixed.world == load_campaign(ROOT / "config/campaigns/paper.toml").world  # ... the world from paper-2017
     for name in ("paper-noisy", "paper-logged-artefacts-only"):
         assert load_campaign(ROOT / f"config/campaigns/{name}.toml").sets == 150
+
+
+def test_the_rover_template_states_the_daemon_defaults_as_they_are():
+    """config/rover.toml writes every daemon setting out at its default: it must load to guardian.toml's config."""
+    template, _ = load_config(ROOT / "config" / "rover.toml")
+    preset, _ = load_config(ROOT / "config" / "guardian.toml")
+    assert template == preset
