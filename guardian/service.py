@@ -98,8 +98,7 @@ class GuardianService:
         self.polled_at: float | None = None  # link time of the last poll: the service's present
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
-        self.armed: bool | None = None  # from the autopilot's HEARTBEAT; None until the first
-        self.autopilot_status: AutopilotStatus | None = None  # its last HEARTBEAT
+        self.autopilot_status: AutopilotStatus | None = None  # its last HEARTBEAT (mode, armed, firmware)
         self._disarmed_said = False
         # Why guardian only advises (decides, logs, reports, never commands), or None while it commands.
         self.advisory: str | None = "set in the configuration" if daemon.commands.advisory else None
@@ -201,7 +200,7 @@ class GuardianService:
 
     def _autopilot_status(self, status: AutopilotStatus, now: float) -> None:
         self.last_heartbeat_at = now
-        self.autopilot_status = status
+        previous, self.autopilot_status = self.autopilot_status, status
         self.counters["autopilot_heartbeats"] += 1
         if self.started_at is None:
             self.started_at = now
@@ -215,10 +214,9 @@ class GuardianService:
                 self.counters["unsupported_autopilot"] += 1
                 self._advise(self.advisory, now, "critical")
             return  # its mode numbers mean something else: the commander must not read them
-        if status.armed and self.armed is False:
+        if status.armed and previous is not None and not previous.armed:
             self.core.navigation = None  # armed again: send whatever the current behaviour asks for
             self._disarmed_said = False
-        self.armed = status.armed
         self.commander.on_status(status, now)
 
     def _advise(self, reason: str, now: float, severity: str) -> None:
@@ -306,7 +304,7 @@ class GuardianService:
         send it off the moment someone arms it; the core's navigation is reset
         on arming, so the behaviour then in force is sent afresh.
         """
-        if self.armed is not False:
+        if self.autopilot_status is None or self.autopilot_status.armed:
             return intents
         kept = [i for i in intents if not isinstance(i, (GoTo, Hold))]
         if len(kept) != len(intents) and not self._disarmed_said:
