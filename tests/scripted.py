@@ -1,18 +1,21 @@
 """A scripted autopilot and drone for in-memory tests of GuardianService (no sockets, explicit time)."""
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.mavlink.units import degE7_from_deg, geodetic_from_ned
+from guardian.service import GuardianService
 
 from .mavlink_helpers import HOME, global_position, heartbeat, home_position
 
 GOAL, REFUGE = (-4.0, 3.0), (6.0, -6.0)
+ROVER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER)  # what the heartbeats say, by default
 
 
 class ScriptedAutopilot:
     """Sends what a rover autopilot would and reads back what the guardian sends."""
 
-    def __init__(self, service, autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, vehicle_type=mavlink.MAV_TYPE_GROUND_ROVER):
+    def __init__(self, service, autopilot=ROVER[0], vehicle_type=ROVER[1]):
         self.service = service
         self.firmware = (autopilot, vehicle_type)  # what its heartbeats say it is
         self.autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -74,6 +77,13 @@ class ScriptedAutopilot:
         assert kinds(answer) == ["MISSION_ACK", "MISSION_REQUEST_LIST"]
         self.send(mavlink.MAVLink_mission_count_message(191, 1, 1, rally))
         assert kinds(self.send(self.item(0, REFUGE, mavlink.MAV_CMD_NAV_RALLY_POINT, rally))) == ["MISSION_ACK"]
+
+
+def booted(config, firmware=ROVER, seed=0):
+    """A GuardianService with ``config`` beside a scripted autopilot that has booted: mission and rally loaded."""
+    pilot = ScriptedAutopilot(GuardianService(config, np.random.default_rng(seed)), *firmware)
+    pilot.boot()
+    return pilot
 
 
 def kinds(messages):

@@ -7,12 +7,11 @@ from guardian.check import format_readiness, readiness
 from guardian.config import GuardianConfig
 from guardian.service import GuardianService
 
-from .scripted import ScriptedAutopilot, approach
+from .scripted import ROVER, approach, booted
 
 
-def checked(firmware=(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER), seconds=4.0):
-    pilot = ScriptedAutopilot(GuardianService(GuardianConfig().advisory(), np.random.default_rng(0)), *firmware)
-    pilot.boot()
+def checked(firmware=ROVER, seconds=4.0):
+    pilot = booted(GuardianConfig().advisory(), firmware)
     approach(pilot, 0.1, seconds - 0.1, start_m=12.0)
     return readiness(pilot.service, seconds)
 
@@ -37,8 +36,7 @@ def test_an_autopilot_guardian_cannot_command_is_not_ready():
 
 
 def test_an_own_position_that_stops_is_not_ready():
-    pilot = ScriptedAutopilot(GuardianService(GuardianConfig().advisory(), np.random.default_rng(0)))
-    pilot.boot()
+    pilot = booted(GuardianConfig().advisory())
     approach(pilot, 0.1, 2.0)
     pilot.poll(4.0)  # two seconds of nothing since
     report = readiness(pilot.service, 4.0)

@@ -9,18 +9,16 @@ from guardian.cli import EXIT_SKIPPED, main
 from guardian.config import GuardianConfig
 from guardian.logs.tlog import TlogWriter
 from guardian.replay import behaviour_changes, commands_of, differences, replay
-from guardian.service import GuardianService
 
-from .scripted import ScriptedAutopilot, approach, commands
+from .scripted import approach, booted, commands
 
 CONFIG = GuardianConfig().with_configuration("B")
 
 
 def record_session():
     """A guardian run against the scripted autopilot: its tlog and the records it wrote live."""
-    service = GuardianService(CONFIG, np.random.default_rng(0))
-    pilot = ScriptedAutopilot(service)
-    pilot.boot()
+    pilot = booted(CONFIG)
+    service = pilot.service
     sent = approach(pilot, 1.0, 16.0, until_command=True)
     for command, _ in commands(sent):
         pilot.send(mavlink.MAVLink_command_ack_message(command, 0, 0, 0, 1, 191))

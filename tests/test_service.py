@@ -1,23 +1,19 @@
 """GuardianService against a scripted autopilot, in memory: telemetry in, commands and reports out."""
 
-import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig
 from guardian.events import Behaviour
 from guardian.mavlink.units import degE7_from_deg, geodetic_from_ned
-from guardian.service import GuardianService
 
 from .mavlink_helpers import HOME, heartbeat
-from .scripted import GOAL, REFUGE, ScriptedAutopilot, approach, commands, kinds
+from .scripted import GOAL, REFUGE, approach, booted, commands, kinds
+
 
 @pytest.fixture
 def pilot():
-    service = GuardianService(GuardianConfig().with_configuration("B"), np.random.default_rng(1))
-    scripted = ScriptedAutopilot(service)
-    scripted.boot()
-    return scripted
+    return booted(GuardianConfig().with_configuration("B"), seed=1)
 
 
 def test_mission_and_rally_points_become_goal_and_refuge(pilot):
@@ -111,8 +107,7 @@ def test_configured_goal_overrides_the_mission():
 
     place = geodetic_from_ned(-9.0, 2.0, 0.0, HOME)
     config = GuardianConfig.model_validate({"daemon": {"goal": {"lat": place.lat_deg, "lon": place.lon_deg}}})
-    scripted = ScriptedAutopilot(GuardianService(config, np.random.default_rng(1)))
-    scripted.boot()
+    scripted = booted(config, seed=1)
     assert scripted.service.core.goal == pytest.approx((-9.0, 2.0), abs=0.02)
     assert LatLon(lat=place.lat_deg, lon=place.lon_deg) == config.daemon.goal
 

@@ -11,18 +11,16 @@ from guardian.mavlink.codec import AutopilotStatus
 from guardian.mavlink.commander import unsupported_autopilot
 from guardian.service import GuardianService
 
-from .scripted import ScriptedAutopilot, approach, commands
+from . import scripted
+from .scripted import ROVER, ScriptedAutopilot, approach, commands
 
 PX4 = (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER)
 ARDUCOPTER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_QUADROTOR)
 ARDUPILOT_BOAT = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_SURFACE_BOAT)
 
 
-def booted(config=None, firmware=(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER)):
-    service = GuardianService(config or GuardianConfig().with_configuration("B"), np.random.default_rng(1))
-    pilot = ScriptedAutopilot(service, *firmware)
-    pilot.boot()
-    return pilot
+def booted(config=None, firmware=ROVER):
+    return scripted.booted(config or GuardianConfig().with_configuration("B"), firmware, seed=1)
 
 
 def texts(messages):

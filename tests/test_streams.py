@@ -2,14 +2,13 @@
 
 from collections import Counter
 
-import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig
 from guardian.mavlink.streams import StreamRequester
 
 from .guardian_sim_pair import GuardianSimPair
-from .scripted import ScriptedAutopilot, approach
+from .scripted import approach, booted
 
 POSITION = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
@@ -103,21 +102,14 @@ def test_other_acks_are_not_taken_for_stream_answers():
 
 
 def test_the_service_asks_the_scripted_autopilot_only_for_what_it_does_not_send():
-    from guardian.service import GuardianService
-
-    pilot = ScriptedAutopilot(GuardianService(GuardianConfig(), np.random.default_rng(0)))
-    pilot.boot()
+    pilot = booted(GuardianConfig())
     approach(pilot, 0.1, 4.0)  # own and drone positions at 10 Hz, no SYS_STATUS or MISSION_CURRENT
     # Asked again after each 2 s window in which they still did not come (the script never sends them).
     assert set(pilot.stream_requests) == {(STATUS, 1e6), (mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, 1e6)}
 
 
 def test_the_service_does_not_ask_when_told_not_to():
-    from guardian.service import GuardianService
-
-    config = GuardianConfig.model_validate({"daemon": {"streams": {"request": False}}})
-    pilot = ScriptedAutopilot(GuardianService(config, np.random.default_rng(0)))
-    pilot.boot()
+    pilot = booted(GuardianConfig.model_validate({"daemon": {"streams": {"request": False}}}))
     approach(pilot, 1.0, 4.0)
     assert pilot.stream_requests == []
 
