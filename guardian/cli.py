@@ -24,11 +24,13 @@ def main() -> None:
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/campaign"),
               show_default=True, help="Where encounters.csv and summary.json go.")
 @click.option("--sets", type=click.IntRange(min=1), default=None, help="Run only the first K initial sets.")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Campaign seed instead of the file's (held-out evaluation: a seed nothing was tuned on).")
 @click.option("--trace", "traces", type=click.IntRange(min=0), multiple=True,
               help="Also write the decision log of initial set K, every mode and configuration (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, traces: tuple[int, ...],
-             quiet: bool) -> None:
+def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, seed: int | None,
+             traces: tuple[int, ...], quiet: bool) -> None:
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
@@ -37,10 +39,10 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
         default_workers, load_campaigns, run_campaign, run_encounter, specs, write_outputs, write_trace,
         write_variant_outputs,
     )
-    from sim.metrics import PAPER_TABLES, format_tables
+    from sim.metrics import PAPER_TABLES, format_efficacy, format_tables
 
     try:
-        plans = load_campaigns(config_path, sets=sets)
+        plans = load_campaigns(config_path, sets=sets, seed=seed)
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
     workers = workers or default_workers()
@@ -63,6 +65,7 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
         if plan.variant is not None:
             click.echo(f"== variant {plan.variant} ==")
         click.echo(format_tables(summary["tables"]))
+        click.echo(format_efficacy(summary["tables"]))
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
                f"with {workers} worker(s); paper numbers are out of 150 sets.")
     click.echo(f"wrote {written} and {out / 'summary.json'}")

@@ -36,6 +36,7 @@ from guardian.core import GuardianCore
 from guardian.events import (
     GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
 )
+from sim import oracle
 from sim.config import Frozen, WorldConfig
 from sim.metrics import RESPONSES, EncounterResult, tables
 from sim.scenarios import GUARDIAN_KEY, WORLD_KEY, encounter_seed, generate
@@ -56,6 +57,10 @@ class CampaignSection(Frozen):
     # Named overrides of the guardian's sections or of [world], each run as a campaign of its own
     # on the same seeds (e.g. raw readings vs tracks); empty: one campaign.
     variants: dict[str, dict[str, Any]] = {}
+    # Configurations of their own beyond A, B, C: name -> a preset file (relative to the campaign file),
+    # or a table {file = "...", <guardian sections>...} overriding that preset. Each runs its preset's own
+    # trigger.enabled, with this campaign file's guardian sections applied over it (e.g. [tracking]).
+    presets: dict[str, str | dict[str, Any]] = {}
 
 
 @dataclass(frozen=True)
@@ -70,33 +75,44 @@ class Campaign:
     world: WorldConfig
     source: str = "<inline>"
     variant: str | None = None  # its name among the file's [campaign.variants], if any
+    presets: tuple[tuple[str, GuardianConfig], ...] = ()  # configurations from [campaign.presets]
 
     def guardian_for(self, configuration: str) -> GuardianConfig:
+        for name, guardian in self.presets:
+            if name == configuration:
+                return guardian
         return self.guardian.with_configuration(configuration)
 
     def world_for(self, mode: str) -> WorldConfig:
         return self.world.model_copy(update={"mode": mode})
 
 
-def load_campaign(path: str | Path, sets: int | None = None, variant: str | None = None) -> Campaign:
+def load_campaign(
+    path: str | Path, sets: int | None = None, variant: str | None = None, seed: int | None = None
+) -> Campaign:
     """A campaign file: a ``[campaign]`` table, a preset it names, and overrides of either's sections.
 
-    ``variant`` applies that entry of ``[campaign.variants]`` over the rest.
+    ``variant`` applies that entry of ``[campaign.variants]`` over the rest;
+    ``sets`` and ``seed`` override the file's.
     """
-    section, data, source = _read_campaign(path)
-    return _build(section, data, source, sets, variant)
+    section, data, presets, source = _read_campaign(path, seed)
+    return _build(section, data, presets, source, sets, variant)
 
 
-def load_campaigns(path: str | Path, sets: int | None = None) -> list[Campaign]:
+def load_campaigns(path: str | Path, sets: int | None = None, seed: int | None = None) -> list[Campaign]:
     """One campaign per variant the file names, in its order; the file's one campaign if it names none."""
-    section, data, source = _read_campaign(path)
-    return [_build(section, data, source, sets, name) for name in (section.variants or [None])]
+    section, data, presets, source = _read_campaign(path, seed)
+    return [_build(section, data, presets, source, sets, name) for name in (section.variants or [None])]
 
 
-def _read_campaign(path: str | Path) -> tuple[CampaignSection, dict, str]:
+def _read_campaign(path: str | Path, seed: int | None = None) -> tuple[CampaignSection, dict, dict, str]:
+    """The [campaign] table, the merged sections, the campaign file's own guardian sections, and a source label."""
     source = str(path)
     data = read_toml(path)
-    campaign = validate(CampaignSection, data.pop("campaign", {}), source, "campaign")
+    section = data.pop("campaign", {})
+    if seed is not None:
+        section = {**section, "seed": seed}
+    campaign = validate(CampaignSection, section, source, "campaign")
     base: dict = {}
     if campaign.preset is not None:
         preset_path = Path(path).parent / campaign.preset
@@ -107,23 +123,47 @@ def _read_campaign(path: str | Path) -> tuple[CampaignSection, dict, str]:
         ours, _ = split_sections(read_toml(guardian_path), str(guardian_path), frozenset({"world"}))
         base = {key: value for key, value in base.items() if key not in GUARDIAN_SECTIONS} | ours
         source = f"{source} (guardian {guardian_path})"
+    own = {key: value for key, value in data.items() if key in GUARDIAN_SECTIONS}
     data = deep_merge(base, data)
     for name in campaign.configurations:
-        if name not in CONFIGURATIONS and name != PRESET_CONFIGURATION:
+        if name not in CONFIGURATIONS and name != PRESET_CONFIGURATION and name not in campaign.presets:
             raise ConfigError(source, "campaign.configurations",
-                              f"unknown configuration '{name}', expected A, B, C or '{PRESET_CONFIGURATION}'")
-    return campaign, data, source
+                              f"unknown configuration '{name}', expected A, B, C, '{PRESET_CONFIGURATION}' "
+                              "or a name of [campaign.presets]")
+    presets = {name: _preset_sections(Path(path).parent, name, entry, own, source)
+               for name, entry in campaign.presets.items()}
+    return campaign, data, presets, source
 
 
-def _build(campaign: CampaignSection, data: dict, source: str, sets: int | None, variant: str | None) -> Campaign:
+def _preset_sections(folder: Path, name: str, entry: str | dict, own: dict, source: str) -> dict:
+    """A [campaign.presets] entry's guardian sections: its file, its overrides, then the campaign's own."""
+    overrides: dict = {}
+    if isinstance(entry, dict):
+        overrides = {key: value for key, value in entry.items() if key != "file"}
+        entry = entry.get("file")
+        if not isinstance(entry, str):
+            raise ConfigError(source, f"campaign.presets.{name}", "a table entry needs file = \"<preset>.toml\"")
+    preset_path = folder / entry
+    sections, _ = split_sections(read_toml(preset_path), str(preset_path), frozenset({"world"}))
+    return deep_merge(deep_merge(sections, overrides), own)
+
+
+def _build(
+    campaign: CampaignSection, data: dict, presets: dict[str, dict], source: str, sets: int | None,
+    variant: str | None,
+) -> Campaign:
     if variant is not None:
         if variant not in campaign.variants:
             raise ConfigError(source, "campaign.variants", f"no variant '{variant}' (has {sorted(campaign.variants)})")
         data = deep_merge(data, campaign.variants[variant])
+        changes = {key: value for key, value in campaign.variants[variant].items() if key in GUARDIAN_SECTIONS}
+        presets = {name: deep_merge(sections, changes) for name, sections in presets.items()}
         source = f"{source} [variant {variant}]"
     ours, extra = split_sections(data, source, frozenset({"world"}))
     guardian = validate(GuardianConfig, ours, source)
     world = validate(WorldConfig, extra.get("world", {}), source, "world")
+    own_presets = tuple((name, validate(GuardianConfig, sections, f"{source} [campaign.presets.{name}]"))
+                        for name, sections in presets.items())
     return Campaign(
         seed=campaign.seed,
         sets=campaign.sets if sets is None else sets,
@@ -133,6 +173,7 @@ def _build(campaign: CampaignSection, data: dict, source: str, sets: int | None,
         world=world,
         source=source,
         variant=variant,
+        presets=own_presets,
     )
 
 
@@ -156,6 +197,11 @@ def control_after(control: RoverControl, intents: list[Intent]) -> RoverControl:
     return control
 
 
+def threat_id(drone_index: int) -> str:
+    """What an identified reading names drone k by: "drone", then "drone2", "drone3", ..."""
+    return THREAT_ID if drone_index == 0 else f"{THREAT_ID}{drone_index + 1}"
+
+
 def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
     """One telemetry cycle: the readings that arrived, then own state, which triggers the decision.
 
@@ -166,7 +212,7 @@ def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
     t = observation.t
     for reading in observation.readings:
         if reading.identified:
-            core.handle(ThreatPosition(reading.t, THREAT_ID, reading.position, reading.source), t)
+            core.handle(ThreatPosition(reading.t, threat_id(reading.target), reading.position, reading.source), t)
         else:
             offset = tuple(p - r for p, r in zip(reading.position, reading.rover))
             core.handle(ThreatDetection(reading.t, offset, "local_offset_ned", reading.source), t)
@@ -177,9 +223,13 @@ def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
 
 
 def run_encounter(
-    campaign: Campaign, set_index: int, mode: str, configuration: str, trace: list[dict] | None = None
+    campaign: Campaign, set_index: int, mode: str, configuration: str, trace: list[dict] | None = None,
+    escapable: bool | None = None,
 ) -> EncounterResult:
-    """One encounter to its end. With ``trace``, appends decision-log records (with ground truth) to it."""
+    """One encounter to its end. With ``trace``, appends decision-log records (with ground truth) to it.
+
+    ``escapable`` is the oracle's verdict for the set and mode, carried into the result.
+    """
     world_config = campaign.world_for(mode)
     world = World(world_config)
     scenario = generate(campaign.seed, set_index, world_config)
@@ -204,8 +254,8 @@ def run_encounter(
         if step.terminated or step.truncated:
             break
     core.end(state.t)
-    rover, drone = state.rover, state.drone
-    final = math.sqrt((rover.n - drone.n) ** 2 + (rover.e - drone.e) ** 2 + drone.altitude**2)
+    rover = state.rover
+    final = min(math.sqrt((rover.n - d.n) ** 2 + (rover.e - d.e) ** 2 + d.altitude**2) for d in state.drones)
     if trace is not None:
         trace.append(core.record(state.t, []) | {"truth": truth(state)})
         trace.append({"kind": "outcome", "t": state.t, "outcome": state.outcome, "final_distance_m": final})
@@ -220,7 +270,15 @@ def run_encounter(
         triggered={str(b): t for b, t in core.trigger.triggered().items()},
         parcel_released=not rover.has_parcel,
         parcel_taken=state.parcel_taken,
+        escapable=escapable,
     )
+
+
+def run_set(campaign: Campaign, set_index: int, mode: str) -> list[EncounterResult]:
+    """Every configuration on one initial set and mode, with the escape oracle run once for them all."""
+    world_config = campaign.world_for(mode)
+    verdict = oracle.escapable(world_config, campaign.seed, generate(campaign.seed, set_index, world_config))
+    return [run_encounter(campaign, set_index, mode, name, escapable=verdict) for name in campaign.configurations]
 
 
 def encounter_header(campaign: Campaign, scenario, mode: str, configuration: str) -> dict:
@@ -242,7 +300,10 @@ def encounter_header(campaign: Campaign, scenario, mode: str, configuration: str
 def truth(state) -> dict:
     """Where the vehicles really are (a trace's ground truth, beside what the guardian believed)."""
     rover, drone = state.rover, state.drone
-    return {"rover": [rover.n, rover.e, 0.0], "drone": [drone.n, drone.e, -drone.altitude], "parcel": state.parcel}
+    out = {"rover": [rover.n, rover.e, 0.0], "drone": [drone.n, drone.e, -drone.altitude], "parcel": state.parcel}
+    if len(state.drones) > 1:
+        out["drones"] = [[d.n, d.e, -d.altitude] for d in state.drones]
+    return out
 
 
 def write_trace(records: list[dict], path: Path) -> None:
@@ -267,32 +328,40 @@ def _init_worker(campaign: Campaign) -> None:
     _WORKER_CAMPAIGN = campaign
 
 
-def _run_spec(spec: tuple[int, str, str]) -> EncounterResult:
+def _run_set(spec: tuple[int, str]) -> list[EncounterResult]:
     assert _WORKER_CAMPAIGN is not None
-    return run_encounter(_WORKER_CAMPAIGN, *spec)
+    return run_set(_WORKER_CAMPAIGN, *spec)
 
 
 def specs(campaign: Campaign) -> list[tuple[int, str, str]]:
     return [(k, mode, config) for k in range(campaign.sets) for mode in campaign.modes for config in campaign.configurations]
 
 
+def set_specs(campaign: Campaign) -> list[tuple[int, str]]:
+    """The units of work: one per initial set and mode (the oracle runs once for all its configurations)."""
+    return [(k, mode) for k in range(campaign.sets) for mode in campaign.modes]
+
+
 def run_campaign(campaign: Campaign, workers: int = 1, progress=None) -> tuple[list[EncounterResult], float]:
-    """All encounters, in spec order, and the wall time they took. ``progress`` is called once per encounter."""
-    todo = specs(campaign)
+    """All encounters, in spec order, and the wall time they took. ``progress(n)`` is called as n encounters finish."""
+    todo = set_specs(campaign)
     started = time.perf_counter()
     results: list[EncounterResult] = []
     if workers <= 1:
-        for spec in todo:
-            results.append(run_encounter(campaign, *spec))
-            if progress:
-                progress()
+        batches = (run_set(campaign, *spec) for spec in todo)
+        pool = None
     else:
         chunk = max(1, len(todo) // (workers * 8))
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign,)) as pool:
-            for result in pool.map(_run_spec, todo, chunksize=chunk):
-                results.append(result)
-                if progress:
-                    progress()
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign,))
+        batches = pool.map(_run_set, todo, chunksize=chunk)
+    try:
+        for batch in batches:
+            results.extend(batch)
+            if progress:
+                progress(len(batch))
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     return results, time.perf_counter() - started
 
 
@@ -304,7 +373,7 @@ def default_workers() -> int:
 
 CSV_FIELDS = (
     "set", "mode", "config", "outcome", "end_time_s", "final_distance_m", "min_distance_m", "behaviours",
-    *(f"{name}_first_s" for name in RESPONSES), "parcel_released", "parcel_taken",
+    *(f"{name}_first_s" for name in RESPONSES), "parcel_released", "parcel_taken", "escapable",
 )
 
 
@@ -319,6 +388,7 @@ def write_csv(results: list[EncounterResult], path: Path) -> None:
                 f"{r.final_distance_m:.3f}", f"{r.min_distance_m:.3f}",
                 ";".join(name for name in RESPONSES if name in r.triggered),
                 *firsts, int(r.parcel_released), int(r.parcel_taken),
+                "" if r.escapable is None else int(r.escapable),
             ])
 
 

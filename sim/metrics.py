@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import statistics
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
@@ -29,6 +30,7 @@ class EncounterResult:
     triggered: Mapping[str, float] = field(default_factory=dict)  # response -> first time entered
     parcel_released: bool = False
     parcel_taken: bool = False
+    escapable: bool | None = None  # the escape oracle's verdict for this set and mode (sim/oracle.py)
 
 
 #: The paper's Table 2 and Table 3, out of 150 sets per cell.
@@ -57,6 +59,10 @@ PAPER_TABLES: dict = {
 
 BASELINE = "C"
 
+#: A delivery is "clear" when no threat came within this horizontal distance: its time is the cost of
+#: false alarms (a guardian that flees from nothing delivers late).
+CLEAR_DISTANCE_M = 5.0
+
 
 def tables(results: Iterable[EncounterResult]) -> dict:
     """Table 2 and Table 3 counts per mode and configuration, in the summary.json shape."""
@@ -77,6 +83,10 @@ def _cell(runs: dict[int, EncounterResult], baseline: dict[int, EncounterResult]
         "goal_reached": outcomes.count("goal"),
         "captured": outcomes.count("captured"),
         "inconclusive": outcomes.count("timeout"),
+        # Captures where some open-loop policy survived (sim/oracle.py); None when the oracle did not run.
+        "captured_escapable": None if any(r.escapable is None for r in runs.values()) else sum(
+            1 for r in runs.values() if r.outcome == "captured" and r.escapable),
+        "median_clear_delivery_s": median_clear_delivery(runs.values()),
         "distance_increased": None,
         "relative_success": None,
         "relative_failure": None,
@@ -94,6 +104,37 @@ def _cell(runs: dict[int, EncounterResult], baseline: dict[int, EncounterResult]
     goal_under_c = [(r, c) for r, c in paired if c.outcome == "goal"]
     cell["relative_failure"] = [sum(1 for r, _ in goal_under_c if r.outcome == "captured"), len(goal_under_c)]
     return cell
+
+
+def median_clear_delivery(runs: Iterable[EncounterResult]) -> float | None:
+    """Median end time of the encounters that reached the goal with no threat ever within CLEAR_DISTANCE_M."""
+    times = [r.end_time_s for r in runs if r.outcome == "goal" and r.min_distance_m > CLEAR_DISTANCE_M]
+    return round(statistics.median(times), 2) if times else None
+
+
+EFFICACY_COLUMNS = (
+    ("captured", "captured"),
+    ("captured_escapable", "escapable"),
+    ("relative_failure", "rel.fail"),
+    ("goal_reached", "goal"),
+    ("median_clear_delivery_s", "clear s"),
+)
+
+
+def format_efficacy(summary_tables: dict) -> str:
+    """Per mode and configuration: captures (all, and where an escape existed), relative failures,
+    goals, and the median delivery time of clear encounters."""
+    lines = ["Efficacy: captured (where an escape existed), relative failures, goals, median clear delivery"]
+    for mode, by_config in summary_tables.items():
+        lines.append(f"  {mode + ' pursuit':<22}" + "".join(f"{label:>11}" for _, label in EFFICACY_COLUMNS))
+        for name, cell in by_config.items():
+            values = []
+            for key, _ in EFFICACY_COLUMNS:
+                value = cell.get(key)
+                values.append("--" if value is None else (f"{value:.1f}" if isinstance(value, float) else _show(value)))
+            lines.append(f"  {name:<22}" + "".join(f"{v:>11}" for v in values))
+        lines.append("")
+    return "\n".join(lines)
 
 
 TABLE2_ROWS = (

@@ -32,6 +32,7 @@ class SensorReading:
     identified: bool  # the reading names the drone; else an anonymous detection
     rover: Vec3 = (0.0, 0.0, 0.0)  # where the rover was when it was taken (anonymous sensors measure from it)
     false_alarm: bool = False  # ground truth for scoring; no sensor would say so
+    target: int = 0  # which drone it is of (ground truth; identified readings name it on the link)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +48,13 @@ def sources(config: SensingConfig) -> tuple[tuple[str, SourceConfig], ...]:
 def _perfect(config: SensingConfig) -> bool:
     return not (config.sources or config.rate_hz or config.latency_s or config.dropout or config.position_sigma_m
                 or config.false_alarms_per_s or not config.identified)
+
+
+def in_range(truth: Vec3, rover: Vec3, config: SourceConfig) -> bool:
+    """A sensor sees a drone only within its slant range (its range_m; None: any distance)."""
+    if config.range_m is None:
+        return True
+    return (truth[0] - rover[0]) ** 2 + (truth[1] - rover[1]) ** 2 + (truth[2] - rover[2]) ** 2 <= config.range_m ** 2
 
 
 def threat_reading(
@@ -81,17 +89,21 @@ def false_alarms(
 
 
 def sense(
-    state: SensingState, t: float, dt: float, truth: Vec3, rover: Vec3, first_reading_s: float,
+    state: SensingState, t: float, dt: float, truths: tuple[Vec3 | None, ...], rover: Vec3, first_reading_s: float,
     config: SensingConfig, rng: np.random.Generator,
 ) -> tuple[SensingState, tuple[SensorReading, ...]]:
     """Take the readings due at ``t`` and deliver those whose latency has passed, oldest first.
 
-    A source with a rate samples at the first world step at or after each
-    due time (so its period is rounded to steps of ``dt``); without one it
-    samples every step.
+    ``truths`` holds each drone's position, None for one not airborne (not
+    yet launched): nothing senses it. A source with a rate samples at the
+    first world step at or after each due time (so its period is rounded to
+    steps of ``dt``); without one it samples every step.
     """
     if _perfect(config):  # the paper's sensing: the truth, every step (and no generator draws)
-        return state, (() if t < first_reading_s else (SensorReading(t, PRIMARY, truth, True, rover),))
+        if t < first_reading_s:
+            return state, ()
+        return state, tuple(SensorReading(t, PRIMARY, truth, True, rover, target=k) for k, truth in enumerate(truths)
+                            if truth is not None and in_range(truth, rover, config))
     named = sources(config)
     due_times = list(state.next_sample_t) or [t] * len(named)
     in_flight = list(state.in_flight)
@@ -104,9 +116,12 @@ def sense(
             period = 1.0 / source.rate_hz
             due_times[k] = max(due_times[k] + period, t)  # no backlog when a step is longer than the period
         taken = []
-        position = threat_reading(truth, t, first_reading_s, source, rng)
-        if position is not None:
-            taken.append(SensorReading(t, name, position, source.identified, rover))
+        for target, truth in enumerate(truths):
+            if truth is None or not in_range(truth, rover, source):
+                continue
+            position = threat_reading(truth, t, first_reading_s, source, rng)
+            if position is not None:
+                taken.append(SensorReading(t, name, position, source.identified, rover, target=target))
         taken += false_alarms(rover, t, name, source, period, rng)
         in_flight += [(t + source.latency_s, reading) for reading in taken]
     if not state.in_flight and all(latency == 0.0 for latency in (s.latency_s for _, s in named)):

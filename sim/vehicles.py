@@ -54,8 +54,10 @@ class DroneState:
     e: float
     altitude: float
     heading: float
-    phase: Literal["hover", "pursue", "parcel", "home", "landed"] = "hover"
+    # grounded: not yet launched (unseen, harmless); lost: the rover hides in a protecting hideaway.
+    phase: Literal["grounded", "hover", "pursue", "parcel", "lost", "home", "landed"] = "hover"
     speed: float = 0.0
+    lost_since: float | None = None  # when it lost the rover to the hideaway
 
 
 def step_rover(rover: RoverState, target: Point | None, speed: float, config: RoverConfig, dt: float) -> RoverState:
@@ -76,16 +78,33 @@ def step_rover(rover: RoverState, target: Point | None, speed: float, config: Ro
     )
 
 
-def step_drone(drone: DroneState, target: Point, config: DroneConfig, dt: float) -> DroneState:
-    """Yaw towards ``target`` and fly on; stays put in the hover and landed phases."""
-    if drone.phase in ("hover", "landed"):
-        return DroneState(drone.n, drone.e, drone.altitude, drone.heading, drone.phase, 0.0)
+STILL_PHASES = ("grounded", "hover", "lost", "landed")
+
+
+def step_drone(
+    drone: DroneState, target: Point, config: DroneConfig, dt: float, turn: float | None = None
+) -> DroneState:
+    """Yaw towards ``target`` and fly on; stays put in the still phases.
+
+    ``turn`` (rad this step, within the turn rate) overrides the yaw towards
+    the target: proportional navigation steers by the line of sight's rate.
+    """
+    if drone.phase in STILL_PHASES:
+        return DroneState(drone.n, drone.e, drone.altitude, drone.heading, drone.phase, 0.0, drone.lost_since)
     dn, de = target[0] - drone.n, target[1] - drone.e
     distance = math.hypot(dn, de)
     error = wrap(math.atan2(de, dn) - drone.heading)
-    turn = max(-config.turn_rate_radps * dt, min(config.turn_rate_radps * dt, error))
+    limit = config.turn_rate_radps * dt
+    if turn is None:
+        turn = max(-limit, min(limit, error))
+        speed = config.speed_mps * max(0.0, math.cos(error - turn))
+    else:
+        turn = max(-limit, min(limit, turn))
+        speed = config.speed_mps  # a navigating drone flies on at full speed; it does not stop to aim
     heading = wrap(drone.heading + turn)
-    speed = config.speed_mps * max(0.0, math.cos(error - turn))
+    if config.max_accel_mps2 is not None:
+        change = config.max_accel_mps2 * dt
+        speed = max(drone.speed - change, min(drone.speed + change, speed))
     travel = min(speed * dt, distance)
     return DroneState(
         drone.n + travel * math.cos(heading),
@@ -94,6 +113,7 @@ def step_drone(drone: DroneState, target: Point, config: DroneConfig, dt: float)
         heading,
         drone.phase,
         travel / dt,
+        drone.lost_since,
     )
 
 

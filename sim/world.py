@@ -14,8 +14,9 @@ from typing import Literal
 
 import numpy as np
 
-from sim.config import WorldConfig
-from sim.scenarios import Scenario
+from sim.config import DroneConfig, WorldConfig
+from sim.pursuit import chase
+from sim.scenarios import DroneStart, Scenario
 from sim.sensors import PRIMARY, SensingState, SensorReading, sense
 from sim.vehicles import DroneState, RoverControl, RoverState, closest_approach, step_drone, step_rover
 
@@ -32,7 +33,7 @@ class Observation:
     rover_velocity: Vec3
     rover_heading_rad: float
     battery_pct: float
-    threat_position: Vec3 | None  # the newest primary-source reading that arrived now (None: none)
+    threat_position: Vec3 | None  # the newest primary-source reading of drone 0 that arrived now (None: none)
     parcel_released: bool
     readings: tuple[SensorReading, ...] = ()  # every reading that arrived now, with the time it was taken
 
@@ -42,7 +43,7 @@ class WorldState:
     t: float
     scenario: Scenario
     rover: RoverState
-    drone: DroneState
+    drones: tuple[DroneState, ...]  # drone 0 first, in WorldConfig.drone_configs() order
     control: RoverControl
     parcel: tuple[float, float] | None = None  # where a released parcel lies
     drone_wants_parcel: bool = False
@@ -51,6 +52,11 @@ class WorldState:
     outcome: Outcome | None = None
     sensing: SensingState = SensingState()  # sensors' sample times and readings still in flight
     readings: tuple[SensorReading, ...] = ()  # what arrived at t
+
+    @property
+    def drone(self) -> DroneState:
+        """Drone 0, the only one of a one-drone world."""
+        return self.drones[0]
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,19 +70,23 @@ class Step:
 class World:
     def __init__(self, config: WorldConfig):
         self.config = config
+        self.drone_configs: tuple[DroneConfig, ...] = config.drone_configs()
 
     def initial(self, scenario: Scenario, rng: np.random.Generator) -> tuple[WorldState, Observation]:
-        drone = self.config.drone
         rover = RoverState(scenario.rover[0], scenario.rover[1], scenario.rover_heading_rad)
-        drone_state = DroneState(scenario.drone[0], scenario.drone[1], drone.altitude_m, scenario.drone_heading_rad)
-        sensing, readings = self._sense(SensingState(), 0.0, rover, drone_state, scenario, rng)
+        drones = tuple(
+            DroneState(start.position[0], start.position[1], config.altitude_m if start.launch_s <= 0.0 else 0.0,
+                       start.heading_rad, "hover" if start.launch_s <= 0.0 else "grounded")
+            for config, start in zip(self.drone_configs, scenario.drone_starts())
+        )
+        sensing, readings = self._sense(SensingState(), 0.0, rover, drones, scenario, rng)
         state = WorldState(
             t=0.0,
             scenario=scenario,
             rover=rover,
-            drone=drone_state,
+            drones=drones,
             control=RoverControl(),
-            min_distance_m=math.dist(scenario.rover, scenario.drone),
+            min_distance_m=min(math.dist(scenario.rover, (d.n, d.e)) for d in drones),
             sensing=sensing,
             readings=readings,
         )
@@ -88,19 +98,20 @@ class World:
         return max(0.0, min(100.0, 100.0 * (battery.capacity - t * battery.discharge_per_s) / battery.capacity))
 
     def _sense(
-        self, sensing: SensingState, t: float, rover: RoverState, drone: DroneState, scenario: Scenario,
+        self, sensing: SensingState, t: float, rover: RoverState, drones: tuple[DroneState, ...], scenario: Scenario,
         rng: np.random.Generator, dt: float | None = None,
     ) -> tuple[SensingState, tuple[SensorReading, ...]]:
-        """The sensors' readings at ``t`` (sim/sensors.py)."""
+        """The sensors' readings at ``t`` (sim/sensors.py); a drone still on the ground is not sensed."""
+        truths = tuple(None if d.phase == "grounded" else (d.n, d.e, -d.altitude) for d in drones)
         return sense(
-            sensing, t, self.config.dt_s if dt is None else dt, (drone.n, drone.e, -drone.altitude),
+            sensing, t, self.config.dt_s if dt is None else dt, truths,
             (rover.n, rover.e, 0.0), scenario.first_reading_s, self.config.sensing, rng,
         )
 
     def observe(self, state: WorldState, rng: np.random.Generator | None = None) -> Observation:
         """What the rover knows in ``state``; the sensing itself happened in initial() or step()."""
         rover = state.rover
-        primary = next((r.position for r in reversed(state.readings) if r.source == PRIMARY), None)
+        primary = next((r.position for r in reversed(state.readings) if r.source == PRIMARY and r.target == 0), None)
         return Observation(
             t=state.t,
             rover_position=(rover.n, rover.e, 0.0),
@@ -128,40 +139,53 @@ class World:
 
         target, speed = self._rover_goal(state, control)
         new_rover = step_rover(rover, target, speed, config.rover, dt)
+        hideaway = config.hideaway
+        hidden = hideaway.protects and math.dist((new_rover.n, new_rover.e), state.scenario.refuge) <= hideaway.radius_m
 
-        drone = self._drone_phase(state.drone, t, state.scenario.drone_hover_s, parcel if wants_parcel else None)
-        chase = parcel if (drone.phase == "parcel" and parcel is not None) else (new_rover.n, new_rover.e)
-        drone_target = state.scenario.drone if drone.phase == "home" else chase
-        new_drone = step_drone(drone, drone_target, config.drone, dt)
-        if new_drone.phase == "home" and math.dist((new_drone.n, new_drone.e), state.scenario.drone) < 0.2:
-            new_drone = DroneState(new_drone.n, new_drone.e, 0.0, new_drone.heading, "landed")
-
-        capture = config.drone.capture_radius_m
-        approach = closest_approach(
-            (rover.n, rover.e), (new_rover.n, new_rover.e), (state.drone.n, state.drone.e), (new_drone.n, new_drone.e)
-        )
-        if new_drone.phase == "parcel" and parcel is not None and math.dist((new_drone.n, new_drone.e), parcel) < capture:
-            parcel, parcel_taken = None, True
-            new_drone = DroneState(new_drone.n, new_drone.e, new_drone.altitude, new_drone.heading, "home")
+        drones: list[DroneState] = []
+        captured = False
+        approach_min = math.inf
+        for drone, drone_config, start in zip(state.drones, self.drone_configs, state.scenario.drone_starts()):
+            drone = self._drone_phase(drone, drone_config, start, t, new_rover, parcel if wants_parcel else None, hidden)
+            if drone.phase == "parcel" and parcel is not None:
+                new_drone = step_drone(drone, parcel, drone_config, dt)
+            elif drone.phase == "home":
+                new_drone = step_drone(drone, start.position, drone_config, dt)
+            else:
+                new_drone = chase(drone, new_rover, drone_config, dt)
+            if new_drone.phase == "home" and math.dist((new_drone.n, new_drone.e), start.position) < 0.2:
+                new_drone = DroneState(new_drone.n, new_drone.e, 0.0, new_drone.heading, "landed")
+            capture = drone_config.capture_radius_m
+            approach = closest_approach(
+                (rover.n, rover.e), (new_rover.n, new_rover.e), (drone.n, drone.e), (new_drone.n, new_drone.e)
+            )
+            approach_min = min(approach_min, approach)
+            if new_drone.phase == "parcel" and parcel is not None and math.dist((new_drone.n, new_drone.e), parcel) < capture:
+                parcel, parcel_taken = None, True
+                new_drone = DroneState(new_drone.n, new_drone.e, new_drone.altitude, new_drone.heading, "home")
+            if new_drone.phase == "pursue" and approach < capture:
+                captured = True
+            drones.append(new_drone)
+        new_drones = tuple(drones)
 
         outcome: Outcome | None = None
-        if new_drone.phase == "pursue" and approach < capture:
+        if captured:
             outcome = "captured"
         elif math.dist((new_rover.n, new_rover.e), state.scenario.goal) <= config.rover.goal_radius_m:
             outcome = "goal"
         elif t >= config.time_limit_s - 1e-9:
             outcome = "timeout"
-        sensing, readings = self._sense(state.sensing, t, new_rover, new_drone, state.scenario, rng, dt)
+        sensing, readings = self._sense(state.sensing, t, new_rover, new_drones, state.scenario, rng, dt)
         new_state = WorldState(
             t=t,
             scenario=state.scenario,
             rover=new_rover,
-            drone=new_drone,
+            drones=new_drones,
             control=control,
             parcel=parcel,
             drone_wants_parcel=wants_parcel,
             parcel_taken=parcel_taken,
-            min_distance_m=min(state.min_distance_m, approach),
+            min_distance_m=min(state.min_distance_m, approach_min),
             outcome=outcome,
             sensing=sensing,
             readings=readings,
@@ -182,16 +206,31 @@ class World:
         return control.target, min(speed, rover.max_speed_mps)
 
     def _drone_phase(
-        self, drone: DroneState, t: float, hover_s: float, parcel: tuple[float, float] | None
+        self, drone: DroneState, config: DroneConfig, start: DroneStart, t: float, rover: RoverState,
+        parcel: tuple[float, float] | None, hidden: bool,
     ) -> DroneState:
-        config = self.config
-        phase = drone.phase
-        if phase == "hover" and t >= hover_s:
+        """The drone's phase at ``t``: launch, the end of its hover (or ambush), giving up, the parcel, the hideaway."""
+        phase, altitude, lost_since = drone.phase, drone.altitude, drone.lost_since
+        if phase == "grounded" and t >= start.launch_s:
+            phase, altitude = "hover", config.altitude_m
+        if phase == "hover" and t >= start.launch_s + start.hover_s and (
+            config.ambush is None
+            or math.hypot(rover.n - drone.n, rover.e - drone.e) <= config.ambush.trigger_radius_m
+        ):
             phase = "pursue"
-        if phase in ("pursue", "parcel") and config.mode == "cautious" and t >= config.drone.give_up_s:
+        if phase in ("pursue", "parcel", "lost") and self.config.mode == "cautious" and t >= config.give_up_s:
             phase = "home"
         if phase == "pursue" and parcel is not None:
             phase = "parcel"
-        if phase == drone.phase:
+        elif phase == "parcel" and parcel is None:
+            phase = "pursue"  # another drone took it
+        if hidden and phase == "pursue":
+            phase, lost_since = "lost", t
+        elif not hidden and phase == "lost":
+            phase, lost_since = "pursue", None
+        give_up = self.config.hideaway.give_up_s
+        if phase == "lost" and give_up is not None and lost_since is not None and t - lost_since >= give_up - 1e-9:
+            phase = "home"
+        if phase == drone.phase and altitude == drone.altitude:
             return drone
-        return DroneState(drone.n, drone.e, drone.altitude, drone.heading, phase, drone.speed)
+        return DroneState(drone.n, drone.e, altitude, drone.heading, phase, drone.speed, lost_since)

@@ -2,6 +2,7 @@
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from click.testing import CliRunner
@@ -29,7 +30,8 @@ def test_an_encounter_can_be_rerun_alone():
     campaign = load_campaign(PAPER, sets=6)
     results, _ = run_campaign(campaign, workers=1)
     alone = run_encounter(campaign, 5, "cautious", "A")
-    assert alone in results
+    (in_campaign,) = [r for r in results if (r.set_index, r.mode, r.configuration) == (5, "cautious", "A")]
+    assert alone == replace(in_campaign, escapable=None)  # the oracle runs once per set, not per encounter
 
 
 def test_cli_campaign_writes_csv_and_summary(tmp_path):

@@ -13,7 +13,7 @@ def run(config, seconds=2.0, dt=0.1, seed=0, first=0.0):
     rng, state, out = np.random.default_rng(seed), SensingState(), []
     for k in range(int(round(seconds / dt)) + 1):
         t = round(k * dt, 9)
-        state, readings = sense(state, t, dt, TRUTH, ROVER, first, config, rng)
+        state, readings = sense(state, t, dt, (TRUTH,), ROVER, first, config, rng)
         out.append((t, readings))
     return out, rng
 

@@ -1,0 +1,83 @@
+"""How well each configuration protects the rover, world by world, on held-out seeds. Last line: one JSON object.
+
+    python bench/efficacy.py [--seed S] [--sets K] [--workers N] [--worlds fast,pair,...]
+
+Runs every campaign of config/campaigns/efficacy/ (C, the paper's A and B,
+guardian's own preset) on seed S, which no preset was tuned on (the
+campaign files carry the tuning seed, 2017), and prints per world and
+configuration: captured, captured where an escape existed (sim/oracle.py),
+relative failures (captured where C reached the goal), goals, and the
+median delivery time of encounters no threat came within 5 m of.
+Target on a 2-core machine: all seven worlds at 1,000 sets within 3 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sim.campaign import default_workers, load_campaign, run_campaign  # noqa: E402
+from sim.metrics import tables  # noqa: E402
+
+SUITE = ROOT / "config/campaigns/efficacy"
+WORLDS = ("paper", "fast", "faster", "intercept", "ambush", "pair", "noisy")
+HELD_OUT_SEED = 424242  # no preset or parameter was tuned on it
+
+
+def world_row(cells: dict) -> dict:
+    out = {}
+    for name, cell in cells.items():
+        failures = cell["relative_failure"]
+        out[name] = {
+            "captured": cell["captured"],
+            "captured_escapable": cell["captured_escapable"],
+            "goal_reached": cell["goal_reached"],
+            "relative_failures": None if failures is None else failures[0],
+            "median_clear_delivery_s": cell["median_clear_delivery_s"],
+        }
+    return out
+
+
+def show(world: str, row: dict) -> str:
+    lines = [f"{world:<10}{'config':<9}{'captured':>9}{'escapable':>10}{'rel.fail':>9}{'goal':>6}{'clear s':>9}"]
+    for name, cell in row.items():
+        clear = cell["median_clear_delivery_s"]
+        failures = cell["relative_failures"]
+        lines.append(
+            f"{'':<10}{name:<9}{cell['captured']:>9}{cell['captured_escapable']:>10}"
+            f"{'--' if failures is None else failures:>9}{cell['goal_reached']:>6}"
+            f"{'--' if clear is None else f'{clear:.1f}':>9}"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED)
+    parser.add_argument("--sets", type=int, default=1000)
+    parser.add_argument("--workers", type=int, default=default_workers())
+    parser.add_argument("--worlds", default=",".join(WORLDS), help="comma-separated subset of the suite")
+    args = parser.parse_args()
+    names = [w for w in args.worlds.split(",") if w]
+    unknown = [w for w in names if not (SUITE / f"{w}.toml").exists()]
+    if unknown:
+        parser.error(f"no such world in {SUITE}: {', '.join(unknown)}")
+    started = time.perf_counter()
+    worlds = {}
+    for name in names:
+        campaign = load_campaign(SUITE / f"{name}.toml", sets=args.sets, seed=args.seed)
+        results, wall_s = run_campaign(campaign, workers=args.workers)
+        worlds[name] = world_row(tables(results)["persistent"])
+        print(show(name, worlds[name]) + f"\n{'':<10}({len(results)} encounters in {wall_s:.1f} s)\n", flush=True)
+    print(json.dumps({"seed": args.seed, "sets": args.sets, "worlds": worlds,
+                      "wall_s": round(time.perf_counter() - started, 1), "workers": args.workers}))
+
+
+if __name__ == "__main__":
+    main()
