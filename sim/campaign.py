@@ -235,7 +235,11 @@ def run_encounter(
     scenario = generate(campaign.seed, set_index, world_config)
     world_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, WORLD_KEY))
     core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
-    core = GuardianCore(campaign.guardian_for(configuration), core_rng, start_t=0.0)
+    guardian = campaign.guardian_for(configuration)
+    core = GuardianCore(guardian, core_rng, start_t=0.0)
+    # With no response enabled the core only ever resumes the task the rover is already on, so the
+    # control never changes: without a trace to write, the encounter is the world alone (C runs 2x faster).
+    passive = trace is None and not guardian.trigger.enabled
     core.handle(MissionGoal(0.0, scenario.goal), 0.0)
     core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
     state, observation = world.initial(scenario, world_rng)
@@ -243,7 +247,7 @@ def run_encounter(
     if trace is not None:
         trace.append(encounter_header(campaign, scenario, mode, configuration))
     while True:
-        intents = feed(core, observation)
+        intents = [] if passive else feed(core, observation)
         control = control_after(control, intents)
         if trace is not None:
             trace.append(core.record(observation.t, intents) | {"truth": truth(state)})

@@ -24,7 +24,9 @@ PRIMARY = "sim"  # the name of the source [world.sensing] describes itself
 EPS = 1e-9
 
 
-@dataclass(frozen=True, slots=True)
+# Not frozen: a frozen dataclass's __init__ costs 4x, and the campaign builds these every step.
+# Treat them as values all the same: nothing mutates one after it is built.
+@dataclass(slots=True)
 class SensorReading:
     t: float  # when it was taken (it arrives latency_s later)
     source: str

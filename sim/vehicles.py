@@ -39,7 +39,9 @@ class RoverControl:
     release_parcel: bool = False
 
 
-@dataclass(frozen=True, slots=True)
+# Not frozen: a frozen dataclass's __init__ costs 4x, and the campaign builds these every step.
+# Treat them as values all the same: nothing mutates one after it is built.
+@dataclass(slots=True)
 class RoverState:
     n: float
     e: float
@@ -48,7 +50,9 @@ class RoverState:
     has_parcel: bool = True
 
 
-@dataclass(frozen=True, slots=True)
+# Not frozen: a frozen dataclass's __init__ costs 4x, and the campaign builds these every step.
+# Treat them as values all the same: nothing mutates one after it is built.
+@dataclass(slots=True)
 class DroneState:
     n: float
     e: float

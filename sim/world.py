@@ -24,7 +24,9 @@ Outcome = Literal["goal", "captured", "timeout"]
 Vec3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
+# Not frozen: a frozen dataclass's __init__ costs 4x, and the campaign builds these every step.
+# Treat them as values all the same: nothing mutates one after it is built.
+@dataclass(slots=True)
 class Observation:
     """What the rover knows at ``t``: its own state, its battery, the drone if sensed."""
 
@@ -38,7 +40,9 @@ class Observation:
     readings: tuple[SensorReading, ...] = ()  # every reading that arrived now, with the time it was taken
 
 
-@dataclass(frozen=True, slots=True)
+# Not frozen: a frozen dataclass's __init__ costs 4x, and the campaign builds these every step.
+# Treat them as values all the same: nothing mutates one after it is built.
+@dataclass(slots=True)
 class WorldState:
     t: float
     scenario: Scenario
@@ -59,7 +63,9 @@ class WorldState:
         return self.drones[0]
 
 
-@dataclass(frozen=True, slots=True)
+# Not frozen: a frozen dataclass's __init__ costs 4x, and the campaign builds these every step.
+# Treat them as values all the same: nothing mutates one after it is built.
+@dataclass(slots=True)
 class Step:
     state: WorldState
     observation: Observation
@@ -71,6 +77,13 @@ class World:
     def __init__(self, config: WorldConfig):
         self.config = config
         self.drone_configs: tuple[DroneConfig, ...] = config.drone_configs()
+        self._starts: tuple[Scenario | None, tuple[DroneStart, ...]] = (None, ())
+
+    def drone_starts(self, scenario: Scenario) -> tuple[DroneStart, ...]:
+        """``scenario.drone_starts()``, built once per scenario rather than every step."""
+        if self._starts[0] is not scenario:
+            self._starts = (scenario, scenario.drone_starts())
+        return self._starts[1]
 
     def initial(self, scenario: Scenario, rng: np.random.Generator) -> tuple[WorldState, Observation]:
         rover = RoverState(scenario.rover[0], scenario.rover[1], scenario.rover_heading_rad)
@@ -145,7 +158,7 @@ class World:
         drones: list[DroneState] = []
         captured = False
         approach_min = math.inf
-        for drone, drone_config, start in zip(state.drones, self.drone_configs, state.scenario.drone_starts()):
+        for drone, drone_config, start in zip(state.drones, self.drone_configs, self.drone_starts(state.scenario)):
             drone = self._drone_phase(drone, drone_config, start, t, new_rover, parcel if wants_parcel else None, hidden)
             if drone.phase == "parcel" and parcel is not None:
                 new_drone = step_drone(drone, parcel, drone_config, dt)

@@ -83,3 +83,12 @@ def test_preset_configuration_runs_thanatosis_and_autotomy():
     assert any("autotomy" in r.triggered for r in preset) and any("thanatosis" in r.triggered for r in preset)
     assert all(r.parcel_released == ("autotomy" in r.triggered) for r in preset)
     assert not any(r.parcel_released for r in results if r.configuration == "C")
+
+
+def test_configuration_c_without_the_core_is_the_same_encounter():
+    # C skips the core when no trace is asked for; with a trace the core runs every step.
+    campaign = load_campaign("config/campaigns/efficacy/fast.toml", sets=3, seed=11)
+    for k in range(3):
+        quick = run_encounter(campaign, k, "persistent", "C")
+        traced = run_encounter(campaign, k, "persistent", "C", trace=[])
+        assert quick == traced
