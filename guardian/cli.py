@@ -330,16 +330,18 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
                    "Repeatable. [default: tcpin:127.0.0.1:5760 and udpout:127.0.0.1:14550, like ArduPilot SITL]")
 @click.option("--scenario", "scenario_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A scenario TOML file (rover, drone, goal, refuge in local NED metres).")
-@click.option("--seed", type=click.IntRange(min=0), default=2017, show_default=True,
-              help="Campaign seed: picks the initial set (unless --scenario) and seeds the world.")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Campaign seed: picks the initial set (unless --scenario) and seeds the world "
+                   "[default: the campaign file's seed, else 2017].")
 @click.option("--set", "set_index", type=click.IntRange(min=0), default=0, show_default=True,
               help="Which initial set of the seeded campaign.")
 @click.option("--mode", type=click.Choice(["persistent", "cautious"]), default=None,
-              help="Drone pursuit mode [default: the preset's, else persistent].")
+              help="Drone pursuit mode [default: the campaign file's first mode, the preset's, else persistent].")
 @click.option("--speed", type=click.FloatRange(min=0), default=1.0, show_default=True,
               help="Multiple of real time; 0 runs as fast as possible. Timestamps are simulated time.")
-@click.option("--config", "preset", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A preset whose [world] tables set the world (e.g. config/paper-2017.toml).")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A preset whose [world] tables set the world (e.g. config/paper-2017.toml), or a campaign file "
+                   "(e.g. config/campaigns/efficacy/pair.toml): the world its campaign runs, and its seed.")
 @click.option("--autostart", is_flag=True, help="Arm and set AUTO at t = 0, as in the paper.")
 @click.option("--once", is_flag=True, help="Exit when the encounter ends; print its outcome as one JSON line.")
 @click.option("--linger", "linger_s", type=click.FloatRange(0, 60), default=0.2, show_default=True,
@@ -347,13 +349,13 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 @click.option("--home", default="-35.363261,149.165230,584", show_default=True, metavar="LAT,LON[,ALT]",
               help="Home (the local origin): degrees, metres AMSL.")
 @click.option("--drone-position/--no-drone-position", default=True, show_default=True,
-              help="The drone's own GLOBAL_POSITION_INT (system 2).")
+              help="Each drone's own GLOBAL_POSITION_INT (systems 2, 3, ...) while the world would sense it.")
 @click.option("--streams/--no-streams", "default_streams", default=True, show_default=True,
               help="Stream the rover's telemetry unasked; off: HEARTBEAT only until asked, as a port with SRn_* = 0.")
 @click.option("--remote-id/--no-remote-id", default=False, show_default=True,
-              help="The drone broadcasts Remote ID (OPEN_DRONE_ID_BASIC_ID / _LOCATION).")
+              help="The drones broadcast Remote ID (OPEN_DRONE_ID_BASIC_ID / _LOCATION).")
 @click.option("--obstacle/--no-obstacle", default=False, show_default=True,
-              help="The rover's sensor reports the drone as anonymous OBSTACLE_DISTANCE_3D.")
+              help="The rover's sensor reports each drone it sees as anonymous OBSTACLE_DISTANCE_3D.")
 @click.option("--signing-key", envvar="GUARDIAN_SIM_SIGNING_KEY", default=None, metavar="KEY",
               help="MAVLink 2 signing: 64 hex digits, or a passphrase (SHA-256). Unsigned commands are then refused.")
 @click.option("--loss", type=click.FloatRange(0, 1), default=0.0, help="Link fault: packet loss probability.")
@@ -365,10 +367,10 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 @click.option("--fault-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the link faults.")
 @click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
               help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
-def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, autostart, once, linger_s, home, drone_position,
-        default_streams, remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt, fault_seed,
-        fault_direction) -> None:
-    """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and a drone (system 2)."""
+def sim_command(listen, scenario_path, seed, set_index, mode, speed, config_path, autostart, once, linger_s, home,
+        drone_position, default_streams, remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate,
+        reorder, corrupt, fault_seed, fault_direction) -> None:
+    """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and its drones (2, 3, ...)."""
     from sim.autopilot import SimOptions
     from sim.faults import FaultConfig
     from sim.serve import DEFAULT_LISTEN, SimRun, parse_home, serve
@@ -376,8 +378,8 @@ def sim_command(listen, scenario_path, seed, set_index, mode, speed, preset, aut
     try:
         run = SimRun(
             listen=tuple(listen) or DEFAULT_LISTEN, scenario_path=scenario_path, seed=seed, set_index=set_index,
-            mode=mode, speed=speed, preset=preset, autostart=autostart, once=once, linger_s=linger_s, home=parse_home(home),
-            signing_key=signing_key,
+            mode=mode, speed=speed, config_path=config_path, autostart=autostart, once=once, linger_s=linger_s,
+            home=parse_home(home), signing_key=signing_key,
             faults=FaultConfig(loss=loss, latency_s=latency_ms / 1000, jitter_s=jitter_ms / 1000, duplicate=duplicate,
                                reorder=reorder, corrupt=corrupt),
             fault_seed=fault_seed, fault_direction=fault_direction,

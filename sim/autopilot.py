@@ -1,4 +1,4 @@
-"""An ArduPilot-Rover-like autopilot over the simulated world, and the drone beside it (sans-I/O).
+"""An ArduPilot-Rover-like autopilot over the simulated world, and the drones beside it (sans-I/O).
 
 ``RoverAutopilot.handle(message, now, channel)`` takes one decoded MAVLink
 message (a pymavlink message object, or a :class:`sim.link.LinkError` for what
@@ -27,11 +27,14 @@ What it emulates (ArduPilot Rover 4.x, from ``Rover/GCS_Mavlink.cpp``,
   SYSID_THISMAV; a MAVFTP open answered with a NAK so ground stations fall
   back to the parameter protocol at once.
 
+Each drone of the world is a system of its own (2, 3, ...; sim/drone.py says
+what it sends and when).
+
 The world runs in three phases. Before the encounter the rover can be driven
-(the drone waits where the scenario put it); the encounter starts the first
+(the drones wait where the scenario put them); the encounter starts the first
 time the rover is armed in AUTO (``autostart`` does that at t = 0, as in the
 paper), from wherever the rover then is; when it ends (goal, capture or time
-limit) the rover is put in HOLD, the drone lands, and the autopilot keeps
+limit) the rover is put in HOLD, the drones land, and the autopilot keeps
 answering.
 """
 
@@ -60,7 +63,6 @@ from sim import drone as drone_msgs
 from sim.link import LinkError, Out, mavlink
 from sim.mission import GLOBAL_FRAMES, MISSION, RALLY, Item, MissionProtocol, waypoint
 from sim.scenarios import Scenario
-from sim.sensors import threat_reading
 from sim.vehicles import DroneState, RoverControl, RoverState, step_rover, wrap
 from sim.world import Observation, World, WorldState
 
@@ -130,9 +132,9 @@ _FTP_ERR_FILE_NOT_FOUND, _FTP_ERR_INVALID_SESSION = 10, 4
 class SimOptions:
     home: Geodetic = SITL_HOME
     autostart: bool = False  # armed and in AUTO at t = 0, as in the paper
-    drone_position: bool = True  # the drone's own GLOBAL_POSITION_INT (system 2)
-    remote_id: bool = False  # the drone broadcasts OPEN_DRONE_ID_BASIC_ID / _LOCATION
-    obstacle: bool = False  # the rover's sensor reports the drone as OBSTACLE_DISTANCE_3D
+    drone_position: bool = True  # each drone's own GLOBAL_POSITION_INT (systems 2, 3, ...)
+    remote_id: bool = False  # the drones broadcast OPEN_DRONE_ID_BASIC_ID / _LOCATION
+    obstacle: bool = False  # the rover's sensor reports the drones as OBSTACLE_DISTANCE_3D
     drone_position_hz: float = 10.0
     # Stream DEFAULT_RATES_HZ without being asked; off: HEARTBEAT only until a client asks,
     # as an ArduPilot port whose SRn_* rates are 0 (often a companion computer's).
@@ -158,7 +160,7 @@ class _Command:
 class _Stream:
     interval: float  # seconds; 0 = off
     next_due: float = 0.0
-    build: Callable[[], object | None] = lambda: None
+    build: Callable[[], object | list | None] = lambda: None  # a list: several messages at once
     src: tuple[int, int] = (1, 1)
     default: float = 0.0
 
@@ -203,7 +205,7 @@ class Counters:
 
 
 class RoverAutopilot:
-    """System 1 (the rover's autopilot) and system 2 (the drone) over one world."""
+    """System 1 (the rover's autopilot) and systems 2, 3, ... (the drones) over one world."""
 
     sysid, compid = 1, 1
 
@@ -229,7 +231,7 @@ class RoverAutopilot:
         self._observation: Observation | None = None
         self._free = RoverState(scenario.rover[0], scenario.rover[1], scenario.rover_heading_rad)
         self._free_parcel: tuple[float, float] | None = None
-        self._landed_drone: DroneState | None = None
+        self._landed_drones: tuple[DroneState, ...] = ()
         self._prev_heading = scenario.rover_heading_rad
         self._yaw_rate = 0.0
         self._battery = 100.0
@@ -296,9 +298,9 @@ class RoverAutopilot:
                 self._step(out)
             for stream in streams:
                 if stream.interval > 0 and stream.next_due <= self.now + 1e-9:
-                    msg = stream.build()
-                    if msg is not None:
-                        out.append(Out(msg, stream.src))
+                    built = stream.build()
+                    out.extend(Out(msg, stream.src) for msg in (built if isinstance(built, list) else [built])
+                               if msg is not None)
                     stream.next_due += stream.interval
                     if stream.next_due <= self.now:  # fell behind (rate raised): do not burst
                         stream.next_due = self.now + stream.interval
@@ -338,13 +340,17 @@ class RoverAutopilot:
         return self._state.rover if self._state is not None and self.phase == "encounter" else self._free
 
     @property
-    def drone(self) -> DroneState:
+    def drones(self) -> tuple[DroneState, ...]:
+        """Every drone, drone 0 first: the world's in the encounter, waiting before it, landed after it."""
         if self.phase == "encounter" and self._state is not None:
-            return self._state.drone
-        if self.phase == "post" and self._landed_drone is not None:
-            return self._landed_drone
-        scenario = self.scenario
-        return DroneState(scenario.drone[0], scenario.drone[1], self.config.drone.altitude_m, scenario.drone_heading_rad)
+            return self._state.drones
+        if self.phase == "post" and self._landed_drones:
+            return self._landed_drones
+        return drone_msgs.waiting_drones(self.world.drone_configs, self.scenario)
+
+    @property
+    def drone(self) -> DroneState:
+        return self.drones[0]
 
     @property
     def parcel_released(self) -> bool:
@@ -402,12 +408,13 @@ class RoverAutopilot:
 
     def _end_encounter(self) -> list[Out]:
         state = self._state
-        rover, drone = state.rover, state.drone
+        rover = state.rover
         self.phase = "post"
         self._free = replace(rover, speed=0.0)
         self._free_parcel = state.parcel
-        self._landed_drone = DroneState(drone.n, drone.e, 0.0, drone.heading, "landed")
-        final = math.sqrt((rover.n - drone.n) ** 2 + (rover.e - drone.e) ** 2 + drone.altitude**2)
+        self._landed_drones = tuple(DroneState(d.n, d.e, 0.0, d.heading, "landed") for d in state.drones)
+        # The nearest drone's, as the campaign reports it.
+        final = min(math.sqrt((rover.n - d.n) ** 2 + (rover.e - d.e) ** 2 + d.altitude**2) for d in state.drones)
         self.outcome = {
             "outcome": state.outcome,
             "t_s": round(state.t, 6),
@@ -858,31 +865,16 @@ class RoverAutopilot:
             streamed = options.default_streams or msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT
             interval = 1.0 / hz if hz > 0 and streamed else 0.0
             streams[(self.sysid, msg_id)] = _Stream(interval, 0.0, builders[msg_id], me, interval)
-
-        def drone_every(hz: float, build, src=(drone_msgs.DRONE_SYSID, drone_msgs.DRONE_COMPID)) -> _Stream:
-            interval = 1.0 / hz if hz > 0 else 0.0
-            return _Stream(interval, 0.0, build, src, interval)
-
-        streams[(2, mavlink.MAVLINK_MSG_ID_HEARTBEAT)] = drone_every(1.0, lambda: drone_msgs.drone_heartbeat(self.drone))
-        if options.drone_position:
-            streams[(2, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)] = drone_every(
-                options.drone_position_hz, lambda: drone_msgs.drone_global_position(self.drone, self.home, self.now))
-        if options.remote_id:
-            streams[(2, mavlink.MAVLINK_MSG_ID_OPEN_DRONE_ID_BASIC_ID)] = drone_every(
-                options.remote_id_hz, drone_msgs.drone_basic_id)
-            streams[(2, mavlink.MAVLINK_MSG_ID_OPEN_DRONE_ID_LOCATION)] = drone_every(
-                options.remote_id_hz, lambda: drone_msgs.drone_remote_id_location(self.drone, self.home, self.now))
-        if options.obstacle:
-            streams[(1, mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D)] = drone_every(
-                options.obstacle_hz, lambda: drone_msgs.obstacle_3d(self.rover, self._threat_reading(), self.now),
-                src=(self.sysid, drone_msgs.OBSTACLE_COMPID))
+        for drone_stream in drone_msgs.drone_streams(self):
+            interval = 1.0 / drone_stream.hz if drone_stream.hz > 0 else 0.0
+            streams[drone_stream.key] = _Stream(interval, 0.0, drone_stream.build, drone_stream.src, interval)
         return streams
 
-    def _threat_reading(self) -> tuple[float, float, float] | None:
-        if self.phase == "encounter" and self._observation is not None:
-            return self._observation.threat_position
-        drone = self.drone
-        return threat_reading((drone.n, drone.e, -drone.altitude), 1e9, 0.0, self.config.sensing, self._sensor_rng)
+    def obstacle_positions(self) -> list[tuple[float, float, float]]:
+        """Where the rover's obstacle sensor sees the drones now (local NED)."""
+        observation = self._observation if self.phase == "encounter" else None
+        return drone_msgs.obstacle_positions(observation, self.drones, self.rover, self.config.sensing,
+                                             self._sensor_rng)
 
     def _set_message_interval(self, msg_id: float, interval_us: float) -> int:
         if not (math.isfinite(msg_id) and math.isfinite(interval_us)):

@@ -7,10 +7,15 @@ the campaign would draw) or from a TOML file with the fields of
     drone = [12.0, -5.0]      # north, east (m) from home
     goal = [3.0, 4.0]         # the delivery location
     refuge = [-6.0, 2.0]      # the hideaway (a rally point)
-    # optional: rover = [0, 0], rover_heading_rad, drone_heading_rad, drone_hover_s, first_reading_s, index
+    # optional: rover = [0, 0], rover_heading_rad, drone_heading_rad, drone_hover_s, drone_launch_s,
+    # first_reading_s, index, and for a world of several drones one [[other_drones]] table each
+    # (position = [n, e], heading_rad, hover_s, launch_s)
 
-The world's parameters come from a preset's ``[world]`` tables (e.g.
-``config/paper-2017.toml``), else the defaults.
+The world's parameters come from ``--config``: a campaign file (one with a
+``[campaign]`` table, e.g. ``config/campaigns/efficacy/pair.toml``) gives the
+world its campaign runs and the seed it draws sets from, so ``--set K`` is
+the encounter the in-process campaign plays as set K; a preset gives its
+``[world]`` tables (e.g. ``config/paper-2017.toml``); no file, the defaults.
 """
 
 from __future__ import annotations
@@ -30,12 +35,20 @@ from sim.config import Frozen, WorldConfig
 from sim.endpoint import SimEndpoint, realtime_factor, run as run_endpoint
 from sim.faults import FaultConfig
 from sim.link import EndpointSpec, parse_endpoint, signing_key
-from sim.scenarios import WORLD_KEY, Scenario, encounter_seed, generate
+from sim.scenarios import WORLD_KEY, DroneStart, Scenario, encounter_seed, generate
 from sim.world import World
 
 DEFAULT_LISTEN = ("tcpin:127.0.0.1:5760", "udpout:127.0.0.1:14550")
+DEFAULT_SEED = 2017  # the paper campaign's, when neither --seed nor a campaign file names one
 
 Point = tuple[float, float]
+
+
+class DroneStartFile(Frozen):
+    position: Point
+    heading_rad: float = 0.0
+    hover_s: float = Field(0.0, ge=0)
+    launch_s: float = Field(0.0, ge=0)
 
 
 class ScenarioFile(Frozen):
@@ -48,23 +61,41 @@ class ScenarioFile(Frozen):
     refuge: Point
     drone_hover_s: float = Field(0.0, ge=0)
     first_reading_s: float = Field(0.0, ge=0)
+    drone_launch_s: float = Field(0.0, ge=0)
+    other_drones: tuple[DroneStartFile, ...] = ()
 
 
 def load_scenario(path: str | Path) -> Scenario:
     raw = read_toml(path)
     prefix = "scenario" if isinstance(raw.get("scenario"), dict) else ""
     spec = validate(ScenarioFile, raw[prefix] if prefix else raw, str(path), prefix)
-    return Scenario(**spec.model_dump())
+    others = tuple(DroneStart(**other.model_dump()) for other in spec.other_drones)
+    return Scenario(**(spec.model_dump() | {"other_drones": others}))
 
 
-def load_world(preset: str | Path | None, mode: str | None = None) -> WorldConfig:
+@dataclass(frozen=True)
+class SimWorld:
+    """The world a ``--config`` file sets, and the seed its campaign draws sets from (None: it names none)."""
+
+    config: WorldConfig
+    campaign_seed: int | None = None
+
+
+def load_world(path: str | Path | None, mode: str | None = None) -> SimWorld:
+    """A campaign file's world as its campaign runs it (in its first mode unless ``mode`` says otherwise),
+    a preset's [world] tables, or the defaults."""
+    if path is not None and "campaign" in read_toml(path):
+        from sim.campaign import load_campaign  # here: only a campaign file needs the runner and guardian's core
+
+        campaign = load_campaign(path)
+        return SimWorld(campaign.world_for(mode or campaign.modes[0]), campaign.seed)
     world = WorldConfig()
-    if preset is not None:
-        _, extra = load_config(preset)
-        world = validate(WorldConfig, extra.get("world", {}), str(preset), "world")
+    if path is not None:
+        _, extra = load_config(path)
+        world = validate(WorldConfig, extra.get("world", {}), str(path), "world")
     if mode is not None:
         world = world.model_copy(update={"mode": mode})
-    return world
+    return SimWorld(world)
 
 
 def parse_home(text: str) -> Geodetic:
@@ -83,11 +114,11 @@ class SimRun:
 
     listen: tuple[str, ...] = DEFAULT_LISTEN
     scenario_path: Path | None = None
-    seed: int = 2017
+    seed: int | None = None  # None: the campaign file's, else DEFAULT_SEED
     set_index: int = 0
     mode: str | None = None
     speed: float = 1.0
-    preset: Path | None = None
+    config_path: Path | None = None  # a preset or a campaign file (load_world)
     autostart: bool = False
     once: bool = False
     linger_s: float = 0.2  # with once: wall seconds to keep serving after the outcome
@@ -99,31 +130,43 @@ class SimRun:
     options: SimOptions = field(default_factory=SimOptions)
 
 
-def build(run: SimRun) -> tuple[RoverAutopilot, SimEndpoint]:
-    """The autopilot over its world, and the endpoint serving it. Raises ConfigError / ValueError on bad input."""
-    specs: list[EndpointSpec] = [parse_endpoint(text) for text in run.listen]
-    world_config = load_world(run.preset, run.mode)
+def autopilot_for(run: SimRun) -> tuple[RoverAutopilot, int]:
+    """The autopilot over the world and scenario ``run`` asks for, and the campaign seed they are drawn
+    with: the same world, initial set and world randomness as the campaign's encounter of that set.
+    Raises ConfigError / ValueError on bad input."""
+    world = load_world(run.config_path, run.mode)
+    seed = next(s for s in (run.seed, world.campaign_seed, DEFAULT_SEED) if s is not None)
     if run.scenario_path is not None:
         scenario = load_scenario(run.scenario_path)
+        drones, starts = len(world.config.drone_configs()), len(scenario.drone_starts())
+        if starts != drones:  # World.initial would silently serve only the drones both name
+            raise ConfigError(str(run.scenario_path), "other_drones",
+                              f"places {starts} drone(s), but the world has {drones}")
     else:
-        scenario = generate(run.seed, run.set_index, world_config)
-    rng = np.random.default_rng(encounter_seed(run.seed, scenario.index, WORLD_KEY))
+        scenario = generate(seed, run.set_index, world.config)
+    rng = np.random.default_rng(encounter_seed(seed, scenario.index, WORLD_KEY))
     options = replace(run.options, home=run.home, autostart=run.autostart)
-    autopilot = RoverAutopilot(World(world_config), scenario, rng, options)
+    return RoverAutopilot(World(world.config), scenario, rng, options), seed
+
+
+def build(run: SimRun) -> tuple[RoverAutopilot, SimEndpoint, int]:
+    """The autopilot, the endpoint serving it, and the campaign seed. Raises ConfigError / ValueError on bad input."""
+    specs: list[EndpointSpec] = [parse_endpoint(text) for text in run.listen]
+    autopilot, seed = autopilot_for(run)
     key = signing_key(run.signing_key) if run.signing_key else None
     endpoint = SimEndpoint(autopilot, specs, run.speed, key, run.faults, run.fault_seed, run.fault_direction, run.once,
                             run.linger_s)
-    return autopilot, endpoint
+    return autopilot, endpoint, seed
 
 
 def serve(run: SimRun, out=sys.stdout, log=sys.stderr) -> dict | None:
-    autopilot, endpoint = build(run)
+    autopilot, endpoint, seed = build(run)
     endpoint.log = log
 
     def report(outcome: dict | None) -> None:
         # Printed the moment the encounter ends (before --linger), so a supervisor can act on it.
         line = dict(outcome) if outcome is not None else {"outcome": None, "reason": "stopped before the end"}
-        line["seed"], line["set"] = run.seed, autopilot.scenario.index
+        line["seed"], line["set"] = seed, autopilot.scenario.index
         line["counters"] = autopilot.counters.as_dict()
         print(json.dumps(line, sort_keys=True), file=out, flush=True)
 
@@ -139,4 +182,5 @@ def serve(run: SimRun, out=sys.stdout, log=sys.stderr) -> dict | None:
     return outcome
 
 
-__all__ = ["ConfigError", "DEFAULT_LISTEN", "SimRun", "build", "load_scenario", "load_world", "parse_home", "serve"]
+__all__ = ["ConfigError", "DEFAULT_LISTEN", "DEFAULT_SEED", "SimRun", "SimWorld", "autopilot_for", "build",
+           "load_scenario", "load_world", "parse_home", "serve"]
