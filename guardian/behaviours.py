@@ -7,6 +7,8 @@
 - refuge: drive to the nearest hideaway at 2v.
 - thanatosis: hold still.
 - autotomy: release the parcel (once), then flee.
+- evade (not in the paper): race the threats to the goal or a hideaway, else steer by
+  heading bands (guardian/evasion), at behaviours.evade.speed_mps.
 Randomness comes from the generator passed in, never from a global.
 """
 
@@ -17,6 +19,7 @@ import math
 import numpy as np
 
 from guardian.config import BehaviourConfig
+from guardian.evasion import EvadePlanner, ThreatEstimate
 from guardian.events import Behaviour, GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
 
 
@@ -51,6 +54,7 @@ class BehaviourPlanner:
         self.parcel_released = False
         self.protean_entries = 0  # how often protean flight was (re-)triggered
         self.last_behaviour = Behaviour.GOAL
+        self.evade = EvadePlanner(config.evade, config.evade_speed_mps)
 
     def plan(
         self,
@@ -60,13 +64,20 @@ class BehaviourPlanner:
         threat: Vec2 | None,
         goal: Vec2 | None,
         refuges: tuple[Vec2, ...],
+        heading: float = 0.0,
+        threats: tuple[ThreatEstimate, ...] = (),
     ) -> list[Intent]:
+        """Intents for ``behaviour``. ``threat`` is the most threatening one; evade alone also uses
+        the rover's ``heading`` and every threat in ``threats``."""
         escape = self.config.escape_speed_mps
         if behaviour is Behaviour.PROTEAN and self.last_behaviour is not Behaviour.PROTEAN:
             self.protean_entries += 1
         self.last_behaviour = behaviour
         if behaviour is not Behaviour.PROTEAN:
             self.subgoal = None
+        if behaviour is Behaviour.EVADE:
+            return self.evade.plan(t, rover, heading, goal, refuges, threats)
+        self.evade.reset()
         if behaviour is Behaviour.GOAL:
             return [ResumeTask()]
         if behaviour is Behaviour.THANATOSIS:

@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from guardian.events import Behaviour
 
@@ -106,6 +106,7 @@ class Thresholds(Frozen):
     refuge: float | None = 40.0  # gamma_ref
     thanatosis: float | None = None
     autotomy: float | None = None
+    evade: float | None = None  # not in the paper: guardian/evasion's predictive escape
 
     def of(self, behaviour: Behaviour) -> float | None:
         return getattr(self, behaviour.value)
@@ -172,19 +173,73 @@ class ProteanConfig(Frozen):
     max_doublings: int = Field(15, ge=0, le=30)
 
 
+class EvadeConfig(Frozen):
+    """The predictive escape, behaviour ``evade`` (guardian/evasion; not in the paper).
+
+    The rover model is the simulator's (sim/vehicles.py step_rover): it turns in place until
+    within heading_tolerance_rad of its target's bearing, then drives straight.
+    """
+
+    speed_mps: float | None = Field(None, gt=0)  # escape speed; None: behaviours.max_speed_mps
+    turn_rate_radps: float = Field(1.0, gt=0)  # the rover's turn rate in place (omega)
+    heading_tolerance_rad: float = Field(0.1, ge=0, lt=math.pi)  # it drives once this close to the bearing
+    # Assumed top speed of a threat: the models use max(observed speed, this), since a hovering
+    # drone's track says nothing about how fast it can go.
+    threat_speed_mps: float = Field(1.0, gt=0)
+    # None: a threat turns instantly (a multirotor); else it needs |angle| / rate to turn its velocity.
+    threat_turn_rate_radps: float | None = Field(None, gt=0)
+    race_margin_s: float = Field(1.0, ge=0)  # the rover must arrive this much earlier than any threat
+    # A race already being run (to the goal or a hideaway) is kept while the lead stays above
+    # race_margin_s minus this (never below 0: a race the threat wins is dropped): a lead wobbling
+    # about the margin must not flip the rover between the goal and a heading every decision.
+    race_hysteresis_s: float = Field(0.5, ge=0)
+    race_sample_m: float = Field(0.5, gt=0)  # spacing of the points the race is judged at along a path
+    capture_radius_m: float = Field(0.5, ge=0)  # a threat this close to a point has reached it (race test)
+    safe_separation_m: float = Field(2.0, gt=0)  # a heading whose predicted separation falls below is unsafe
+    headings: int = Field(72, ge=36, le=3600)  # candidate headings, evenly spaced (72: every 5 degrees)
+    horizon_s: float = Field(8.0, gt=0)  # how far ahead each heading is rolled out
+    step_s: float = Field(0.25, gt=0)  # time step of the rollout
+    leg_m: float = Field(20.0, gt=0)  # the GoTo target lies this far along the chosen heading
+    replan_s: float = Field(1.0, ge=0)  # a choice is held this long unless it becomes unsafe
+    switch_margin_m: float = Field(0.5, ge=0)  # hysteresis: a new heading must be this much safer
+    refuge_radius_m: float = Field(1.0, gt=0)  # within this of a hideaway the rover is inside it
+    refuge_stay_m: float = Field(15.0, ge=0)  # inside a hideaway, stay while any threat is this close
+
+    @model_validator(mode="after")
+    def _step_within_horizon(self) -> EvadeConfig:
+        if self.step_s > self.horizon_s:
+            raise ValueError(f"step_s ({self.step_s}) must not exceed horizon_s ({self.horizon_s})")
+        return self
+
+
 class BehaviourConfig(Frozen):
     cruise_speed_mps: float = Field(0.5, gt=0)  # v, the rover's task speed
     escape_speed_factor: float = Field(2.0, gt=0)  # responses run at 2v
+    max_speed_mps: float = Field(2.0, gt=0)  # the fastest the rover may be asked for (GUIDED)
     protean: ProteanConfig = ProteanConfig()
     autotomy_allowed: bool = True  # may the guardian release the parcel at all
     # "nearest": the paper's refuge (the nearest hideaway, wherever the pursuer is).
     # "reachable": only a hideaway the rover is nearer to than the pursuer, not behind it;
     # the paper saw refuge-seeking lead rovers towards the drone.
     refuge_choice: Literal["nearest", "reachable"] = "nearest"
+    evade: EvadeConfig = EvadeConfig()  # the predictive escape (guardian/evasion), behaviour "evade"
+
+    @field_validator("evade")
+    @classmethod
+    def _evade_within_max_speed(cls, evade: EvadeConfig, info: ValidationInfo) -> EvadeConfig:
+        max_speed = info.data.get("max_speed_mps")  # absent when max_speed_mps itself was refused
+        if evade.speed_mps is not None and max_speed is not None and evade.speed_mps > max_speed:
+            raise ValueError(f"speed_mps ({evade.speed_mps}) must not exceed behaviours.max_speed_mps ({max_speed})")
+        return evade
 
     @property
     def escape_speed_mps(self) -> float:
+        """The speed of flee, protean, refuge and autotomy: the paper's 2v."""
         return self.cruise_speed_mps * self.escape_speed_factor
+
+    @property
+    def evade_speed_mps(self) -> float:
+        return self.max_speed_mps if self.evade.speed_mps is None else self.evade.speed_mps
 
 
 #: Assumed 1-sigma position noise per source (m); a message stating its accuracy overrides it.

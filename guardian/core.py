@@ -15,7 +15,9 @@ import numpy as np
 
 from guardian.behaviours import BehaviourPlanner
 from guardian.config import GuardianConfig
+from guardian.evasion import ThreatEstimate
 from guardian.events import (
+    Behaviour,
     Event,
     GoTo,
     Intent,
@@ -68,7 +70,9 @@ class GuardianCore:
         self.navigation: Intent | None = None  # the navigation intent last sent
         self.threat_positions: dict[str, Vec3] = {}  # as the last decision saw them
         self.decided_t = start_t  # time of the last decision
-        self.uses_motion = config.risk.closing.enabled
+        self.evades = Behaviour.EVADE in config.trigger.enabled
+        # The closing factor and evade's predictions need the threats' velocities; the paper's four factors do not.
+        self.uses_motion = config.risk.closing.enabled or self.evades
         self.rejected: Counter[str] = Counter()  # why inputs were refused, by reason
 
     @property
@@ -126,7 +130,7 @@ class GuardianCore:
         own = self.own.position
         positions = self.threat_positions = self.threats.positions(now)
         self.decided_t = now
-        # Only the closing factor needs motion; skip the work for the paper's four.
+        # Only the closing factor and evade need motion; skip the work for the paper's four.
         velocities = self.threats.velocities(now) if self.uses_motion else {}
         for threat_id, position in positions.items():
             velocity = velocities.get(threat_id)
@@ -135,15 +139,26 @@ class GuardianCore:
         self.assessment = self.risk.assess(now)
         behaviour = self.trigger.update(now, self.assessment.total)
         threat = positions.get(self.assessment.threat_id) if self.assessment.threat_id else None
-        intents = self.planner.plan(
-            behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges
-        )
+        if behaviour is Behaviour.EVADE:
+            # evade weighs every threat, not only the one that dominates the risk.
+            threats = tuple(
+                ThreatEstimate(position[:2], None if (velocity := velocities.get(threat_id)) is None else velocity[:2])
+                for threat_id, position in positions.items()
+            )
+            intents = self.planner.plan(
+                behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges,
+                heading=self.own.heading_rad, threats=threats,
+            )
+        else:
+            intents = self.planner.plan(
+                behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges
+            )
         return self._changed(intents)
 
     def record(self, now: float, intents: list[Intent]) -> dict:
         """The last decision as a JSON-ready dict, for decision logs and plots."""
         assessment = self.assessment
-        return {
+        record = {
             "kind": "decision",
             "t": now,
             "risk": _finite_or_none(assessment.total),
@@ -154,6 +169,9 @@ class GuardianCore:
             "threats": {threat_id: list(p) for threat_id, p in self.threat_positions.items()},
             "intents": [intent_record(i) for i in intents],
         }
+        if self.evades:
+            record["evade"] = self.planner.evade.describe()  # why evade chose what it did
+        return record
 
     def _changed(self, intents: list[Intent]) -> list[Intent]:
         """Only what differs from what is already in force goes out."""

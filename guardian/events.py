@@ -25,6 +25,9 @@ class Behaviour(StrEnum):
     REFUGE = "refuge"
     THANATOSIS = "thanatosis"
     AUTOTOMY = "autotomy"
+    # Not in the paper: a predictive escape (guardian/evasion): race the threats to the goal or a
+    # hideaway, else steer by heading bands. Enabled only when listed in trigger.enabled.
+    EVADE = "evade"
 
 
 RESPONSES: tuple[Behaviour, ...] = tuple(b for b in Behaviour if b is not Behaviour.GOAL)

@@ -16,10 +16,12 @@ BEHAVIOUR_COLOURS = {
     "refuge": "#55a868",
     "thanatosis": "#8172b3",
     "autotomy": "#937860",
+    "evade": "#da8bc3",
     "done": "#999999",
 }
 FACTOR_COLOURS = {"distance": "#4c72b0", "sound": "#55a868", "approach_speed": "#dd8452", "battery": "#8c8c8c"}
-THRESHOLD_NAMES = {"flee": "γ_flee", "protean": "γ_prot", "refuge": "γ_ref", "thanatosis": "γ_than", "autotomy": "γ_auto"}
+THRESHOLD_NAMES = {"flee": "γ_flee", "protean": "γ_prot", "refuge": "γ_ref", "thanatosis": "γ_than", "autotomy": "γ_auto",
+                   "evade": "γ_evade"}
 
 
 def _segments(decisions: list[dict]) -> list[tuple[str, int, int]]:

@@ -38,7 +38,7 @@ HOME_REQUEST_PERIOD_S = 1.0
 #: How often the shell lets time pass (poll); replay steps the log's clock by the same period.
 POLL_PERIOD_S = 0.1
 MAX_REPORTED_S = 3600.0  # COLLISION.time_to_minimum_delta is a float; keep "never" finite for ground stations
-MOVING_RESPONSES = frozenset({Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE, Behaviour.AUTOTOMY})
+MOVING_RESPONSES = frozenset({Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE, Behaviour.AUTOTOMY, Behaviour.EVADE})
 MAX_EXTRAPOLATION_S = 0.5
 WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})

@@ -14,7 +14,7 @@ import statistics
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
-RESPONSES = ("flee", "protean", "refuge", "thanatosis", "autotomy")
+RESPONSES = ("flee", "protean", "refuge", "thanatosis", "autotomy", "evade")
 PAPER_TRIGGERED = ("flee", "protean", "refuge")
 
 
@@ -151,6 +151,7 @@ TABLE3_ROWS = (
     ("refuge", "Use of refuge seeking"),
     ("thanatosis", "Use of thanatosis"),
     ("autotomy", "Use of autotomy"),
+    ("evade", "Use of evade (not in the paper)"),
     ("none", "No behaviours triggered"),
 )
 
@@ -180,7 +181,7 @@ def format_tables(summary_tables: dict, paper: dict = PAPER_TABLES) -> str:
             for key, label in rows:
                 ours = [pick(by_config[c], key) for c in configs]
                 theirs = [pick(paper.get(mode, {}).get(c) or {}, key) for c in configs]
-                if key in ("thanatosis", "autotomy") and not any(ours):
+                if key in ("thanatosis", "autotomy", "evade") and not any(ours):
                     continue
                 cells = "".join(f"{_show(o):>9}{_show(p):>9}" for o, p in zip(ours, theirs))
                 lines.append(f"  {label:<{label_width - 2}}{cells}")
