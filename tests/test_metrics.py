@@ -32,7 +32,7 @@ def test_table_two_counts():
 
 def test_table_three_counts():
     cells = tables(RESULTS)["persistent"]
-    assert cells["A"]["triggered"] | {} == {"flee": 3, "protean": 1, "refuge": 1, "thanatosis": 0, "autotomy": 0, "none": 0}
+    assert cells["A"]["triggered"] | {} == {"flee": 3, "protean": 1, "refuge": 1, "thanatosis": 0, "autotomy": 0, "evade": 0, "none": 0}
     assert cells["B"]["triggered"]["flee"] == 2 and cells["B"]["triggered"]["none"] == 1
 
 
