@@ -86,6 +86,13 @@ class ClosingFactorConfig(Frozen):
     horizon_s: float = Field(10.0, gt=0)
     capture_radius_m: float = Field(0.5, ge=0)  # the paper's d_capture is 0.15 m; a margin for error
     horizontal: bool = True  # judged in the north-east plane, as the paper's capture (logs)
+    # intercept only: the threat's speed is max(its track's, this). A hovering drone's track says
+    # nothing of how fast it can go once it moves; 0 takes the track's speed as it is.
+    min_threat_speed_mps: float = Field(0.0, ge=0)
+    # intercept only: "current" judges the rover on its own velocity; "still" asks how soon the
+    # threat could be where the rover is now. A fleeing rover outruns its threat, so on its own
+    # velocity the risk would vanish the moment it flees and return the moment it stops fleeing.
+    rover_motion: Literal["current", "still"] = "current"
 
 
 class RiskConfig(Frozen):
@@ -204,6 +211,10 @@ class EvadeConfig(Frozen):
     switch_margin_m: float = Field(0.5, ge=0)  # hysteresis: a new heading must be this much safer
     refuge_radius_m: float = Field(1.0, gt=0)  # within this of a hideaway the rover is inside it
     refuge_stay_m: float = Field(15.0, ge=0)  # inside a hideaway, stay while any threat is this close
+    # Whether the hideaways (rally points) shelter the rover: a threat cannot reach it inside. Where
+    # they do not (the paper's world, where a drone catches a rover parked in its hideaway), evade
+    # never drives to one: only the goal and the heading bands.
+    refuges_shelter: bool = True
 
     @model_validator(mode="after")
     def _step_within_horizon(self) -> EvadeConfig:

@@ -91,7 +91,8 @@ class EvadePlanner:
         """One decision. ``force_replan`` ignores the hold time (the benchmark computes the bands every call)."""
         self._separations = None
         arrays = threat_arrays(threats, self.threat_model)
-        choice = self._decide(t, rover, heading, goal, tuple(refuges), arrays, force_replan)
+        shelters = tuple(refuges) if self.config.refuges_shelter else ()
+        choice = self._decide(t, rover, heading, goal, shelters, arrays, force_replan)
         self.choice, self.last_reason = choice, choice.reason
         if choice.reason == "refuge_stay":
             return [Hold(Behaviour.EVADE)]

@@ -11,6 +11,8 @@ speed on its best course, the rover keeping its velocity), or the time to
 closest approach when the predicted miss distance is within the capture
 radius (``cpa``: the threat keeping its velocity); T >= horizon or no
 prediction (no velocity, i.e. raw readings) gives 0. Off by default.
+``min_threat_speed_mps`` and ``rover_motion = "still"`` make T the time the
+threat, at max(its speed, the floor), needs to be where the rover is now.
 """
 
 from __future__ import annotations
@@ -47,9 +49,10 @@ class ClosingFactor:
             self.prediction = None
             return
         k, config = kinematics, self.config
+        rover_velocity = (0.0, 0.0, 0.0) if config.rover_motion == "still" else k.rover_velocity
         self.prediction = predict_encounter(
-            k.rover_position, k.rover_velocity, k.threat_position, k.threat_velocity,
-            config.capture_radius_m, config.horizontal,
+            k.rover_position, rover_velocity, k.threat_position, k.threat_velocity,
+            config.capture_radius_m, config.horizontal, config.min_threat_speed_mps,
         )
 
     def time_at_risk(self) -> float:

@@ -79,14 +79,17 @@ class Prediction:
 
 def predict_encounter(
     rover_position: Vector, rover_velocity: Vector, threat_position: Vector, threat_velocity: Vector,
-    capture_radius_m: float, horizontal: bool = True,
+    capture_radius_m: float, horizontal: bool = True, min_threat_speed_mps: float = 0.0,
 ) -> Prediction:
-    """CPA and time to capture of one threat; ``horizontal`` judges them in the north-east plane (as capture is)."""
+    """CPA and time to capture of one threat; ``horizontal`` judges them in the north-east plane (as capture is).
+
+    The time to capture takes the threat at max(its speed, ``min_threat_speed_mps``).
+    """
     if horizontal:
         rover_position, rover_velocity = rover_position[:2], rover_velocity[:2]
         threat_position, threat_velocity = threat_position[:2], threat_velocity[:2]
     t_cpa, miss = closest_approach(_minus(threat_position, rover_position), _minus(threat_velocity, rover_velocity))
-    speed = math.sqrt(_dot(threat_velocity, threat_velocity))
+    speed = max(math.sqrt(_dot(threat_velocity, threat_velocity)), min_threat_speed_mps)
     ttc = time_to_capture(threat_position, speed, rover_position, rover_velocity, capture_radius_m)
     return Prediction(t_cpa, miss, ttc)
 
