@@ -163,32 +163,53 @@ def _load_guardian_config(config_path: Path | None, configuration: str | None):
 
 @main.command()
 @click.option("--seed", type=click.IntRange(min=0), default=2017, show_default=True, help="Campaign seed of the initial set.")
-@click.option("--set", "set_index", type=click.IntRange(min=0), default=7, show_default=True,
-              help="Which initial set of that seed.")
+@click.option("--set", "set_index", type=click.IntRange(min=0), default=None,
+              help="Which initial set of that seed [default: 9 for guardian's preset, 7 for A, B, C].")
 @click.option("--mode", type=click.Choice(["persistent", "cautious"]), default="persistent", show_default=True)
-@click.option("--config", "config", default="A", show_default=True, metavar="A|B|C|FILE",
-              help="The paper's configuration A, B or C of config/paper-2017.toml, or a preset file.")
+@click.option("--config", "config", default="guardian", show_default=True, metavar="guardian|A|B|C|FILE",
+              help="guardian's own preset (config/guardian.toml); the paper's configuration A, B or C of "
+                   "config/paper-2017.toml, in the paper's world; or a preset file.")
+@click.option("--world", "world", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="The world the simulator serves: a preset's or campaign file's [world] "
+                   "[default: config/campaigns/efficacy/fast.toml for guardian's preset, else the preset's].")
 @click.option("--speed", type=click.FloatRange(min=0.1, max=100), default=10.0, show_default=True,
               help="Simulated seconds per wall second.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/demo"), show_default=True,
               help="Where the logs go.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the summary as JSON here.")
-def demo(seed: int, set_index: int, mode: str, config: str, speed: float, out: Path, json_path: Path | None) -> None:
-    """One encounter end to end: the simulator and the guardian daemon as two processes on loopback."""
-    from guardian.demo import DemoError, DemoPlan, format_summary, run_demo
+def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path | None, speed: float, out: Path,
+         json_path: Path | None) -> None:
+    """One encounter end to end: the simulator and the guardian daemon as two processes on loopback.
 
-    plan = DemoPlan(seed=seed, set_index=set_index, mode=mode, speed=speed, out=out)
-    if config not in ("A", "B", "C"):
-        plan.preset, plan.configuration = Path(config).resolve(), None
-        _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
+    With no options: guardian's own preset on an encounter that doing nothing loses, with what
+    doing nothing (configuration C) gives on the same set, computed in-process, beside it.
+    """
+    from guardian.demo import DEMO_SET, DEMO_WORLD, GUARDIAN_PRESET, PAPER_PRESET, PAPER_SET, DemoError, DemoPlan, \
+        format_summary, run_demo
+
+    if config == "guardian":
+        plan = DemoPlan(preset=GUARDIAN_PRESET, configuration=None, world=world or DEMO_WORLD,
+                        set_index=DEMO_SET if set_index is None else set_index)
+    elif config in ("A", "B", "C"):
+        plan = DemoPlan(preset=PAPER_PRESET, configuration=config, world=world,
+                        set_index=PAPER_SET if set_index is None else set_index)
     else:
-        plan.configuration = config
-    click.echo(f"starting the simulator and the guardian (seed {seed}, set {set_index}, {mode} drone, x{speed:g})...")
+        plan = DemoPlan(preset=Path(config).resolve(), configuration=None, world=world,
+                        set_index=PAPER_SET if set_index is None else set_index)
+        _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
+    plan.seed, plan.mode, plan.speed, plan.out = seed, mode, speed, out
+    try:
+        baseline = _doing_nothing(plan.world_file, seed, plan.set_index, mode)
+    except ConfigError as error:
+        raise click.ClickException(str(error)) from None
+    click.echo(f"starting the simulator and the guardian (seed {seed}, set {plan.set_index}, {mode} drone, "
+               f"x{speed:g})...")
     try:
         summary = run_demo(plan)
     except DemoError as error:
         raise click.ClickException(f"demo failed: {error} (see {out}/sim.log and {out}/guardian.log)") from None
+    summary["doing_nothing"] = baseline
     click.echo(format_summary(summary))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
@@ -200,6 +221,19 @@ def demo(seed: int, set_index: int, mode: str, config: str, speed: float, out: P
         from guardian.plots import plot_encounter
 
         click.echo(f"plot:      {plot_encounter(records, out / 'encounter.png')}")
+
+
+def _doing_nothing(world_file: Path, seed: int, set_index: int, mode: str) -> dict:
+    """Configuration C on the demo's set, in-process: what the rover would have met without guardian."""
+    from guardian.config import GuardianConfig
+    from sim.campaign import Campaign, run_encounter
+    from sim.serve import load_world
+
+    world = load_world(world_file, mode).config
+    campaign = Campaign(seed=seed, sets=set_index + 1, modes=(mode,), configurations=("C",), guardian=GuardianConfig(),
+                        world=world)
+    result = run_encounter(campaign, set_index, mode, "C")
+    return {"outcome": result.outcome, "end_time_s": result.end_time_s, "min_distance_m": round(result.min_distance_m, 3)}
 
 
 EXIT_SKIPPED = 3  # replay finished, but some log records were skipped

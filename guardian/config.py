@@ -208,6 +208,9 @@ class EvadeConfig(Frozen):
     step_s: float = Field(0.25, gt=0)  # time step of the rollout
     leg_m: float = Field(20.0, gt=0)  # the GoTo target lies this far along the chosen heading
     replan_s: float = Field(1.0, ge=0)  # a choice is held this long unless it becomes unsafe
+    # A held choice is re-checked this often, not at every own-state message: a check costs as much
+    # as a whole rollout (numpy's per-call overhead), and at 2 m/s 0.5 s is 1 m of road.
+    check_s: float = Field(0.5, ge=0)
     switch_margin_m: float = Field(0.5, ge=0)  # hysteresis: a new heading must be this much safer
     refuge_radius_m: float = Field(1.0, gt=0)  # within this of a hideaway the rover is inside it
     refuge_stay_m: float = Field(15.0, ge=0)  # inside a hideaway, stay while any threat is this close

@@ -38,16 +38,31 @@ class DemoError(RuntimeError):
     pass
 
 
+#: What ``guardian demo`` plays with no options: guardian's own preset in the efficacy suite's "fast"
+#: world, on a set (9 of the tuning seed) that doing nothing loses: C is caught at 20 s.
+GUARDIAN_PRESET = ROOT / "config" / "guardian.toml"
+DEMO_WORLD = ROOT / "config" / "campaigns" / "efficacy" / "fast.toml"
+DEMO_SET = 9
+#: ``--config A|B|C``: the paper's configurations in the paper's world, as before.
+PAPER_PRESET = ROOT / "config" / "paper-2017.toml"
+PAPER_SET = 7
+
+
 @dataclass
 class DemoPlan:
     seed: int = 2017
-    set_index: int = 7
+    set_index: int = DEMO_SET
     mode: str = "persistent"
-    preset: Path = ROOT / "config" / "paper-2017.toml"
-    configuration: str | None = "A"
+    preset: Path = GUARDIAN_PRESET  # the guardian's configuration
+    configuration: str | None = None  # A, B or C restricts the preset's trigger; None keeps its own
+    world: Path | None = DEMO_WORLD  # what the simulator serves (a preset's or campaign's [world]); None: preset
     speed: float = 10.0
     out: Path = Path("runs/demo")
     time_limit_s: float = 180.0  # wall seconds for the whole encounter
+
+    @property
+    def world_file(self) -> Path:
+        return self.preset if self.world is None else self.world
 
 
 def free_udp_ports(count: int) -> list[int]:
@@ -146,7 +161,7 @@ def run_demo(plan: DemoPlan) -> dict:
         sim = processes.start(
             ["sim", "--listen", f"udpin:127.0.0.1:{guardian_port}", "--listen", f"udpin:127.0.0.1:{operator_port}",
              "--seed", str(plan.seed), "--set", str(plan.set_index), "--mode", plan.mode, "--speed", str(plan.speed),
-             "--config", str(plan.preset), "--once", "--linger", str(SIM_LINGER_S)],
+             "--config", str(plan.world_file), "--once", "--linger", str(SIM_LINGER_S)],
             stdout=subprocess.PIPE, stderr=sim_log, text=True,
         )
         outcome_line: queue.Queue[str] = queue.Queue()
@@ -208,6 +223,8 @@ def summarise(outcome: dict, plan: DemoPlan, daemon_status: int | None) -> dict:
         "set": plan.set_index,
         "mode": plan.mode,
         "configuration": plan.configuration,
+        "preset": str(plan.preset),
+        "world": str(plan.world_file),
         "behaviours": behaviours,
         "commands": commands,
         "guardian_exit_status": daemon_status,
@@ -218,13 +235,18 @@ def summarise(outcome: dict, plan: DemoPlan, daemon_status: int | None) -> dict:
 
 
 def format_summary(summary: dict) -> str:
+    configuration = summary["configuration"] or f"{Path(summary['preset']).name}'s own"
     lines = [
-        f"encounter: set {summary['set']} of seed {summary['seed']}, {summary['mode']} drone, "
-        f"configuration {summary['configuration'] or 'from the preset'}",
+        f"encounter: set {summary['set']} of seed {summary['seed']} in {Path(summary['world']).name}, "
+        f"{summary['mode']} drone, configuration {configuration}",
         f"outcome:   {summary['outcome']} at t = {summary['end_time_s']} s, final distance "
         f"{summary['final_distance_m']:.2f} m" if summary["final_distance_m"] is not None
         else f"outcome:   {summary['outcome']}",
     ]
+    baseline = summary.get("doing_nothing")
+    if baseline is not None:
+        lines.append(f"doing nothing (C, the same set, computed in-process): {baseline['outcome']} at "
+                     f"t = {baseline['end_time_s']} s")
     lines.append("behaviours:" if summary["behaviours"] else "behaviours: none triggered")
     for b in summary["behaviours"]:
         end = f"{b['end_s']:.1f}" if b["end_s"] is not None else "end"

@@ -19,7 +19,9 @@ BEHAVIOUR_COLOURS = {
     "evade": "#da8bc3",
     "done": "#999999",
 }
-FACTOR_COLOURS = {"distance": "#4c72b0", "sound": "#55a868", "approach_speed": "#dd8452", "battery": "#8c8c8c"}
+FACTOR_COLOURS = {"distance": "#4c72b0", "sound": "#55a868", "approach_speed": "#dd8452", "battery": "#8c8c8c",
+                  "closing": "#c44e52"}
+OTHER_FACTOR_COLOUR = "#937860"  # a factor with no colour of its own (matplotlib refuses None)
 THRESHOLD_NAMES = {"flee": "γ_flee", "protean": "γ_prot", "refuge": "γ_ref", "thanatosis": "γ_than", "autotomy": "γ_auto",
                    "evade": "γ_evade"}
 
@@ -102,7 +104,7 @@ def plot_encounter(records: list[dict], path: str | Path, title: str | None = No
     names = list(dict.fromkeys(name for r in decisions for name in r.get("factors", {})))
     stacks = [[(r.get("factors", {}).get(name) or 0.0) for r in decisions] for name in names]
     if names:
-        timeline.stackplot(times, stacks, labels=names, colors=[FACTOR_COLOURS.get(n, None) for n in names], alpha=0.8)
+        timeline.stackplot(times, stacks, labels=names, colors=[FACTOR_COLOURS.get(n, OTHER_FACTOR_COLOUR) for n in names], alpha=0.8)
     for behaviour, first, last in _segments(decisions):
         if behaviour != "goal":
             timeline.axvspan(times[first], times[last], color=BEHAVIOUR_COLOURS.get(behaviour, "grey"), alpha=0.15)

@@ -160,14 +160,14 @@ def test_choose_heading_takes_the_safe_heading_nearest_the_goal_else_the_largest
 
 
 def test_the_planner_races_to_the_goal_when_it_wins_and_says_why():
-    planner = EvadePlanner(EvadeConfig(), 2.0)
+    planner = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)
     behind = [ThreatEstimate((-10.0, 0.0), (1.0, 0.0))]  # 10 m behind, chasing at 1 m/s
     assert planner.plan(0.0, (0.0, 0.0), 0.0, (20.0, 0.0), (), behind) == [GoTo((20.0, 0.0), 2.0, Behaviour.EVADE)]
     assert planner.last_reason == "race_goal" and planner.describe()["lead_s"] > 1.0
     ahead = [ThreatEstimate((8.0, 0.0))]  # on the path: the race is lost, the hideaway east is won
     (intent,) = planner.plan(0.1, (0.0, 0.0), 0.0, (20.0, 0.0), ((0.0, 6.0),), ahead)
     assert intent == GoTo((0.0, 6.0), 2.0, Behaviour.EVADE) and planner.last_reason == "refuge"
-    (intent,) = EvadePlanner(EvadeConfig(), 2.0).plan(0.0, (0.0, 0.0), 0.0, (20.0, 0.0), (), ahead)
+    (intent,) = EvadePlanner(EvadeConfig(check_s=0.0), 2.0).plan(0.0, (0.0, 0.0), 0.0, (20.0, 0.0), (), ahead)
     assert isinstance(intent, GoTo)
     target_bearing = math.atan2(intent.target[1], intent.target[0])
     assert abs(target_bearing) > math.radians(30)  # not at the drone
@@ -177,12 +177,12 @@ def test_the_planner_races_to_the_goal_when_it_wins_and_says_why():
 def test_a_band_heading_through_the_goal_stops_at_the_goal_and_any_other_runs_the_leg():
     # A drone 5 m east of the goal 10 m north: it gets to the goal in 4.5 s, before the rover's 5 s, so
     # the race is lost; but north itself keeps 2.04 m and is the safe heading nearest the goal's bearing.
-    planner = EvadePlanner(EvadeConfig(), 2.0)
+    planner = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)
     assert planner.plan(0.0, (0.0, 0.0), 0.0, (10.0, 0.0), (), [ThreatEstimate((10.0, 5.0))]) == [
         GoTo((10.0, 0.0), 2.0, Behaviour.EVADE)]
     assert planner.last_reason == "band" and planner.choice.index == 0
     # 3 m east of the goal it closes north off; 345 degrees is the nearest safe heading: a 20 m leg along it.
-    (intent,) = EvadePlanner(EvadeConfig(), 2.0).plan(0.0, (0.0, 0.0), 0.0, (10.0, 0.0), (),
+    (intent,) = EvadePlanner(EvadeConfig(check_s=0.0), 2.0).plan(0.0, (0.0, 0.0), 0.0, (10.0, 0.0), (),
                                                       [ThreatEstimate((10.0, 3.0))])
     assert intent.target == pytest.approx((20 * math.cos(math.radians(-15)), 20 * math.sin(math.radians(-15))))
 
@@ -190,7 +190,7 @@ def test_a_band_heading_through_the_goal_stops_at_the_goal_and_any_other_runs_th
 def test_with_no_safe_heading_a_goal_still_reached_first_beats_a_heading_predicted_caught():
     # A 1.5 m/s drone 0.9 m behind: no heading keeps 2 m, but the rover (2 m/s) still gets everywhere on
     # its 4 m to the goal first; the closest call is where it stands, (0.9 - 0.5) / 1.5 = 0.27 s.
-    planner = EvadePlanner(EvadeConfig(), 2.0)
+    planner = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)
     chaser = [ThreatEstimate((-0.9, 0.0), (1.5, 0.0))]
     assert planner.plan(0.0, (0.0, 0.0), 0.0, (4.0, 0.0), (), chaser) == [GoTo((4.0, 0.0), 2.0, Behaviour.EVADE)]
     assert planner.last_reason == "race_goal" and not planner.choice.safe
@@ -198,7 +198,7 @@ def test_with_no_safe_heading_a_goal_still_reached_first_beats_a_heading_predict
 
 
 def test_inside_a_hideaway_the_rover_stays_while_a_threat_is_near():
-    planner = EvadePlanner(EvadeConfig(), 2.0)
+    planner = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)
     refuge = (5.0, 5.0)
     near = [ThreatEstimate((5.0, 15.0))]  # 10 m away: within refuge_stay_m = 15
     assert planner.plan(0.0, (5.3, 5.0), 0.0, (20.0, 0.0), (refuge,), near) == [Hold(Behaviour.EVADE)]
@@ -208,14 +208,14 @@ def test_inside_a_hideaway_the_rover_stays_while_a_threat_is_near():
 
 
 def test_hysteresis_keeps_a_choice_for_its_replan_time_and_drops_it_at_once_when_unsafe():
-    planner = EvadePlanner(EvadeConfig(), 2.0)  # replan_s = 1, switch_margin_m = 0.5
+    planner = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)  # replan_s = 1, switch_margin_m = 0.5
     planner.plan(0.0, (0.0, 0.0), 0.0, None, (), [ThreatEstimate((8.0, 0.0))])
     # No goal: the largest separation, 110 degrees (6.09 m).
     assert degrees_of(planner) == pytest.approx(110.0) and planner.last_reason == "band"
     first_target = planner.choice.target
     # The drone drifts 0.3 m east: on its own the planner would now take 250 degrees (6.13 m) ...
     nudged = [ThreatEstimate((8.0, 0.3))]
-    alone = EvadePlanner(EvadeConfig(), 2.0)
+    alone = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)
     alone.plan(0.5, (0.0, 0.0), 0.0, None, (), nudged)
     assert degrees_of(alone) == pytest.approx(250.0)
     # ... but the held 110 degrees is still safe (6.05 m): kept within replan_s ...
@@ -237,11 +237,11 @@ def test_a_race_being_run_is_kept_until_its_lead_falls_below_the_margin_less_the
     def drone_east_of_goal(y):
         return [ThreatEstimate((10.0, y))]
 
-    planner = EvadePlanner(EvadeConfig(), 2.0)  # race_margin_s = 1, race_hysteresis_s = 0.5
+    planner = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)  # race_margin_s = 1, race_hysteresis_s = 0.5
     planner.plan(0.0, (0.0, 0.0), 0.0, (10.0, 0.0), (), drone_east_of_goal(6.7))
     assert planner.last_reason == "race_goal" and planner.choice.lead_s == pytest.approx(1.2)
     # Lead 0.8 s: a fresh decision would not start this race (0.8 < 1), the running one goes on (0.8 >= 0.5).
-    fresh = EvadePlanner(EvadeConfig(), 2.0)
+    fresh = EvadePlanner(EvadeConfig(check_s=0.0), 2.0)
     fresh.plan(0.1, (0.0, 0.0), 0.0, (10.0, 0.0), (), drone_east_of_goal(6.3))
     assert fresh.last_reason == "band"
     planner.plan(0.1, (0.0, 0.0), 0.0, (10.0, 0.0), (), drone_east_of_goal(6.3))
@@ -406,3 +406,22 @@ def test_evade_is_enabled_like_any_response_and_defaults_to_the_max_speed(tmp_pa
     assert BehaviourConfig().evade_speed_mps == 2.0  # None: behaviours.max_speed_mps
     assert GuardianConfig().with_configuration("A").trigger.enabled == (
         Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE)  # the paper's A, B, C leave evade out
+
+
+def test_a_held_choice_is_rechecked_every_check_s_not_every_message():
+    planner = EvadePlanner(EvadeConfig(check_s=0.5), 2.0)
+    planner.plan(0.0, (0.0, 0.0), 0.0, None, (), [ThreatEstimate((8.0, 0.0))])
+    held = planner.choice
+    on_course = [ThreatEstimate((4 * math.cos(held.heading), 4 * math.sin(held.heading)))]
+    # 0.2 s later, with as many threats: the choice stands unchecked, even though it is now unsafe ...
+    planner.plan(0.2, (0.0, 0.0), 0.0, None, (), on_course)
+    assert planner.choice is held
+    # ... a new threat is checked at once ...
+    two = [*on_course, ThreatEstimate((-30.0, 0.0))]
+    planner.plan(0.3, (0.0, 0.0), 0.0, None, (), two)
+    assert planner.choice.heading != held.heading and planner.choice.t == 0.3
+    # ... and after check_s the held one is re-checked and dropped when unsafe.
+    again = EvadePlanner(EvadeConfig(check_s=0.5), 2.0)
+    again.plan(0.0, (0.0, 0.0), 0.0, None, (), [ThreatEstimate((8.0, 0.0))])
+    again.plan(0.5, (0.0, 0.0), 0.0, None, (), on_course)
+    assert again.choice.heading != held.heading and again.choice.t == 0.5

@@ -84,3 +84,31 @@ def test_a_noisy_encounter_runs_with_tracking():
     assert result.outcome in ("goal", "captured", "timeout") and result.end_time_s > 5.0
     again = run_encounter(campaign, 0, "persistent", "B")
     assert again == result  # seeded: the same encounter twice
+
+
+def test_the_closing_factor_judged_on_a_rover_standing_still_with_a_threat_speed_floor():
+    from guardian.tracking.prediction import predict_encounter
+
+    # A hovering drone 10.5 m off: on its own velocity it never arrives; at a 1 m/s floor it needs
+    # (10.5 - 0.5) / 1 = 10 s to be where the rover is.
+    hovering = predict_encounter((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (10.5, 0.0, -1.7), (0.0, 0.0, 0.0), 0.5)
+    assert hovering.time_to_capture_s == math.inf
+    floored = predict_encounter((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (10.5, 0.0, -1.7), (0.0, 0.0, 0.0), 0.5,
+                                min_threat_speed_mps=1.0)
+    assert floored.time_to_capture_s == pytest.approx(10.0)
+    # A rover fleeing at 2 m/s from a 1 m/s drone 10.5 m behind: "current" sees no capture at all;
+    # "still" sees, at t = 4 s with the gap at 14.5 m, the 14 s the drone needs to be where the rover
+    # is now, so the risk stays while the drone is near.
+    scores = {}
+    for motion in ("current", "still"):
+        config = GuardianConfig(tracking=TrackingConfig(enabled=True), risk={"closing": {
+            "enabled": True, "horizon_s": 25.0, "weight": 100.0, "rover_motion": motion,
+            "min_threat_speed_mps": 1.0}})
+        core = core_with(config)
+        for k in range(21):
+            t = k * 0.2
+            core.handle(ThreatPosition(t, "drone", (-10.5 + 2.0 * t - 1.0 * t, 0.0, -1.7), "sim"), t)
+            core.handle(OwnState(t, (2.0 * t, 0.0, 0.0), (2.0, 0.0, 0.0), battery_pct=100.0), t)
+        scores[motion] = core.assessment.contributions["closing"]
+    assert scores["current"] == 0.0
+    assert scores["still"] == pytest.approx(100.0 * (1.0 - 14.0 / 25.0), abs=3.0)

@@ -79,10 +79,13 @@ class EvadePlanner:
         self.choice: EvadeChoice | None = None
         self.last_reason: str | None = None
         self._separations: np.ndarray | None = None  # every heading's, when this decision computed the bands
+        self.checked_t = -math.inf  # when the choice in force was last computed or re-checked ...
+        self.checked_count = -1  # ... and against how many threats
 
     def reset(self) -> None:
         """Evade has ended: the next time it starts, it starts afresh."""
         self.choice, self.last_reason = None, None
+        self.checked_t, self.checked_count = -math.inf, -1
 
     def plan(
         self, t: float, rover: Vec2, heading: float, goal: Vec2 | None, refuges: Sequence[Vec2],
@@ -123,9 +126,13 @@ class EvadePlanner:
         held = self.choice if self._still_applies(self.choice, goal, refuges) else None
         # An unsafe choice (no safe heading) is not held: it is weighed against a fresh one every time.
         if held is not None and held.safe and not force_replan and t - held.t < config.replan_s:
+            if t - self.checked_t < config.check_s and threats.count == self.checked_count:
+                return held  # checked a moment ago, against as many threats as now
+            self.checked_t, self.checked_count = t, threats.count
             held_now = self._reassess(held, rover, heading, threats)
             if held_now.safe:
                 return held_now
+        self.checked_t, self.checked_count = t, threats.count
         fresh = self._fresh(t, rover, heading, goal, refuges, threats)
         if held is None or fresh.reason not in BAND_REASONS:
             return fresh  # nothing held, or a race to the goal or a hideaway: preferred to any heading

@@ -35,10 +35,11 @@ def test_demo_runs_an_encounter_and_its_log_replays_to_the_same_decisions(tmp_pa
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads(summary_path.read_text())
     assert {"outcome", "end_time_s", "final_distance_m", "behaviours", "commands", "tlog", "decision_log"} <= set(summary)
+    # guardian's own preset on a set of the "fast" world that doing nothing loses (computed in-process).
     assert summary["outcome"] == "goal"
-    # Flee, sometimes twice: the operator's start lands at a different phase of the paper's 5 s block
-    # windows each run (the windows sample on the autopilot's clock), so the risk may dip and rise again.
-    assert {b["name"] for b in summary["behaviours"]} == {"flee"}
+    assert summary["doing_nothing"]["outcome"] == "captured"
+    assert "doing nothing (C, the same set, computed in-process): captured" in result.stdout
+    assert {b["name"] for b in summary["behaviours"]} == {"evade"}
     assert summary["commands"][0] == {"command": "DO_SET_MODE GUIDED", "sent_s": summary["behaviours"][0]["start_s"],
                                       "ack": "ACCEPTED"}
     assert "outcome:   goal" in result.stdout and "plot:" in result.stdout
