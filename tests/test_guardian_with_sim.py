@@ -113,3 +113,21 @@ def test_obstacle_sensor_detections_alone_are_tracked_and_acted_on():
     assert all(tid.startswith("track:") for tid in core.threats.tracks)
     assert [str(c.current) for c in core.trigger.changes][0] in ("flee", "protean")
     assert end["outcome"] in ("goal", "captured")
+
+
+def test_evade_over_mavlink_ends_as_the_in_process_campaign_does():
+    # guardian's own preset (evade, tracks, the closing factor) in the efficacy suite's fast world:
+    # the daemon against the simulator's autopilot, in memory, on sets where doing nothing is caught.
+    fast = load_campaign("config/campaigns/efficacy/fast.toml")
+    agree, sets = 0, (9, 23, 35)
+    for set_index in sets:
+        pair = GuardianSimPair.for_set(fast.guardian_for("preset"), fast.world_for("persistent"), set_index,
+                                       seed=fast.seed)
+        pair.run_until_mission_loaded()
+        pair.start_delivery()
+        end = pair.run_encounter()
+        assert run_encounter(fast, set_index, "persistent", "C").outcome == "captured"
+        behaviours = {str(c.current) for c in pair.service.core.trigger.changes}
+        assert "evade" in behaviours
+        agree += end["outcome"] == run_encounter(fast, set_index, "persistent", "preset").outcome == "goal"
+    assert agree == len(sets)
