@@ -27,7 +27,7 @@ from sim.metrics import tables  # noqa: E402
 
 SUITE = ROOT / "config/campaigns/efficacy"
 WORLDS = ("paper", "fast", "faster", "intercept", "ambush", "pair", "noisy")
-HELD_OUT_SEED = 424242  # no preset or parameter was tuned on it
+HELD_OUT_SEED = 20261217  # no preset or parameter was tuned on it, nor was anything run on it before the report
 
 
 def world_row(cells: dict) -> dict:
