@@ -40,19 +40,21 @@ def world_row(cells: dict) -> dict:
             "goal_reached": cell["goal_reached"],
             "relative_failures": None if failures is None else failures[0],
             "median_clear_delivery_s": cell["median_clear_delivery_s"],
+            "mean_behaviour_changes": cell["mean_behaviour_changes"],
         }
     return out
 
 
 def show(world: str, row: dict) -> str:
-    lines = [f"{world:<10}{'config':<9}{'captured':>9}{'escapable':>10}{'rel.fail':>9}{'goal':>6}{'clear s':>9}"]
+    lines = [f"{world:<10}{'config':<9}{'captured':>9}{'escapable':>10}{'rel.fail':>9}{'goal':>6}{'clear s':>9}"
+             f"{'changes':>9}"]
     for name, cell in row.items():
         clear = cell["median_clear_delivery_s"]
         failures = cell["relative_failures"]
         lines.append(
             f"{'':<10}{name:<9}{cell['captured']:>9}{cell['captured_escapable']:>10}"
             f"{'--' if failures is None else failures:>9}{cell['goal_reached']:>6}"
-            f"{'--' if clear is None else f'{clear:.1f}':>9}"
+            f"{'--' if clear is None else f'{clear:.1f}':>9}{cell['mean_behaviour_changes']:>9.2f}"
         )
     return "\n".join(lines)
 

@@ -33,6 +33,7 @@ from guardian.config import (
     validate,
 )
 from guardian.core import GuardianCore
+from guardian.trigger import DONE
 from guardian.events import (
     GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
 )
@@ -272,6 +273,8 @@ def run_encounter(
         final_distance_m=final,
         min_distance_m=state.min_distance_m,
         triggered={str(b): t for b, t in core.trigger.triggered().items()},
+        # the last change is the encounter's end (to DONE), not a decision
+        behaviour_changes=sum(1 for change in core.trigger.changes if change.current is not DONE),
         parcel_released=not rover.has_parcel,
         parcel_taken=state.parcel_taken,
         escapable=escapable,
@@ -377,6 +380,7 @@ def default_workers() -> int:
 
 CSV_FIELDS = (
     "set", "mode", "config", "outcome", "end_time_s", "final_distance_m", "min_distance_m", "behaviours",
+    "behaviour_changes",
     *(f"{name}_first_s" for name in RESPONSES), "parcel_released", "parcel_taken", "escapable",
 )
 
@@ -390,7 +394,7 @@ def write_csv(results: list[EncounterResult], path: Path) -> None:
             writer.writerow([
                 r.set_index, r.mode, r.configuration, r.outcome, f"{r.end_time_s:.1f}",
                 f"{r.final_distance_m:.3f}", f"{r.min_distance_m:.3f}",
-                ";".join(name for name in RESPONSES if name in r.triggered),
+                ";".join(name for name in RESPONSES if name in r.triggered), r.behaviour_changes,
                 *firsts, int(r.parcel_released), int(r.parcel_taken),
                 "" if r.escapable is None else int(r.escapable),
             ])

@@ -31,6 +31,7 @@ class EncounterResult:
     parcel_released: bool = False
     parcel_taken: bool = False
     escapable: bool | None = None  # the escape oracle's verdict for this set and mode (sim/oracle.py)
+    behaviour_changes: int = 0  # how often the trigger changed the behaviour (oscillation shows here)
 
 
 #: The paper's Table 2 and Table 3, out of 150 sets per cell.
@@ -87,6 +88,7 @@ def _cell(runs: dict[int, EncounterResult], baseline: dict[int, EncounterResult]
         "captured_escapable": None if any(r.escapable is None for r in runs.values()) else sum(
             1 for r in runs.values() if r.outcome == "captured" and r.escapable),
         "median_clear_delivery_s": median_clear_delivery(runs.values()),
+        "mean_behaviour_changes": round(sum(r.behaviour_changes for r in runs.values()) / max(1, len(runs)), 2),
         "distance_increased": None,
         "relative_success": None,
         "relative_failure": None,
@@ -118,13 +120,15 @@ EFFICACY_COLUMNS = (
     ("relative_failure", "rel.fail"),
     ("goal_reached", "goal"),
     ("median_clear_delivery_s", "clear s"),
+    ("mean_behaviour_changes", "changes"),
 )
 
 
 def format_efficacy(summary_tables: dict) -> str:
     """Per mode and configuration: captures (all, and where an escape existed), relative failures,
     goals, and the median delivery time of clear encounters."""
-    lines = ["Efficacy: captured (where an escape existed), relative failures, goals, median clear delivery"]
+    lines = ["Efficacy: captured (where an escape existed), relative failures, goals, median clear delivery (s),"
+             " behaviour changes per encounter"]
     for mode, by_config in summary_tables.items():
         lines.append(f"  {mode + ' pursuit':<22}" + "".join(f"{label:>11}" for _, label in EFFICACY_COLUMNS))
         for name, cell in by_config.items():

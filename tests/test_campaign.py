@@ -92,3 +92,18 @@ def test_configuration_c_without_the_core_is_the_same_encounter():
         quick = run_encounter(campaign, k, "persistent", "C")
         traced = run_encounter(campaign, k, "persistent", "C", trace=[])
         assert quick == traced
+
+
+def test_an_efficacy_world_is_the_same_with_one_or_two_workers(tmp_path):
+    # Several drones, launch times, range-limited sensing, the oracle and evade with tracks: still a
+    # pure function of (seed, set, mode, configuration), whatever the executor.
+    for world in ("pair", "noisy"):
+        campaign = replace(load_campaign(f"config/campaigns/efficacy/{world}.toml", sets=3, seed=99),
+                           configurations=("C", "preset"))
+        files = []
+        for workers in (1, 2):
+            results, wall_s = run_campaign(campaign, workers=workers)
+            write_outputs(campaign, results, wall_s, workers, tmp_path / f"{world}{workers}")
+            files.append((tmp_path / f"{world}{workers}" / "encounters.csv").read_bytes())
+        assert files[0] == files[1]
+        assert b"escapable" in files[0].splitlines()[0]
