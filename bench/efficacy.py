@@ -1,13 +1,16 @@
 """How well each configuration protects the rover, world by world, on held-out seeds. Last line: one JSON object.
 
-    python bench/efficacy.py [--seed S] [--sets K] [--workers N] [--worlds fast,pair,...]
+    python bench/efficacy.py [--seed S] [--sets K] [--workers N] [--worlds fast,pair,...] [--evade-speed V]
 
 Runs every campaign of config/campaigns/efficacy/ (C, the paper's A and B,
 guardian's own preset) on seed S, which no preset was tuned on (the
 campaign files carry the tuning seed, 2017), and prints per world and
 configuration: captured, captured where an escape existed (sim/oracle.py),
 relative failures (captured where C reached the goal), goals, and the
-median delivery time of encounters no threat came within 5 m of.
+median delivery time of encounters no threat came within 5 m of, and the
+mean number of behaviour changes per encounter. ``--evade-speed 1.0`` runs
+guardian's preset with evade capped at the paper's 2v instead of the rover's
+maximum (2 m/s).
 Target on a 2-core machine: all seven worlds at 1,000 sets within 3 minutes.
 """
 
@@ -17,17 +20,29 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.campaign import default_workers, load_campaign, run_campaign  # noqa: E402
+from guardian.config import GuardianConfig  # noqa: E402
+from sim.campaign import Campaign, default_workers, load_campaign, run_campaign  # noqa: E402
 from sim.metrics import tables  # noqa: E402
 
 SUITE = ROOT / "config/campaigns/efficacy"
 WORLDS = ("paper", "fast", "faster", "intercept", "ambush", "pair", "noisy")
 HELD_OUT_SEED = 20261217  # no preset or parameter was tuned on it, nor was anything run on it before the report
+
+
+def with_evade_speed(campaign: Campaign, speed: float) -> Campaign:
+    """The campaign with its own presets' evade speed set to ``speed`` (validated as the file would be)."""
+    presets = []
+    for name, guardian in campaign.presets:
+        data = guardian.model_dump()
+        data["behaviours"]["evade"]["speed_mps"] = speed
+        presets.append((name, GuardianConfig.model_validate(data)))
+    return replace(campaign, presets=tuple(presets))
 
 
 def world_row(cells: dict) -> dict:
@@ -65,6 +80,8 @@ def main() -> None:
     parser.add_argument("--sets", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=default_workers())
     parser.add_argument("--worlds", default=",".join(WORLDS), help="comma-separated subset of the suite")
+    parser.add_argument("--evade-speed", type=float, default=None,
+                        help="behaviours.evade.speed_mps for the preset (default: the preset's, the rover's maximum)")
     args = parser.parse_args()
     names = [w for w in args.worlds.split(",") if w]
     unknown = [w for w in names if not (SUITE / f"{w}.toml").exists()]
@@ -74,10 +91,12 @@ def main() -> None:
     worlds = {}
     for name in names:
         campaign = load_campaign(SUITE / f"{name}.toml", sets=args.sets, seed=args.seed)
+        if args.evade_speed is not None:
+            campaign = with_evade_speed(campaign, args.evade_speed)
         results, wall_s = run_campaign(campaign, workers=args.workers)
         worlds[name] = world_row(tables(results)["persistent"])
         print(show(name, worlds[name]) + f"\n{'':<10}({len(results)} encounters in {wall_s:.1f} s)\n", flush=True)
-    print(json.dumps({"seed": args.seed, "sets": args.sets, "worlds": worlds,
+    print(json.dumps({"seed": args.seed, "sets": args.sets, "evade_speed_mps": args.evade_speed, "worlds": worlds,
                       "wall_s": round(time.perf_counter() - started, 1), "workers": args.workers}))
 
 
