@@ -89,6 +89,12 @@ class ClosingFactorConfig(Frozen):
     # intercept only: the threat's speed is max(its track's, this). A hovering drone's track says
     # nothing of how fast it can go once it moves; 0 takes the track's speed as it is.
     min_threat_speed_mps: float = Field(0.0, ge=0)
+    # ... but only for a threat at least this high above the rover: a drone standing on the ground
+    # (landed, having given up) is not coming for it until it takes off, and then its track shows it.
+    airborne_height_m: float = Field(0.5, ge=0)
+    # ... nor for one whose track flies away from the rover faster than this (a drone that gave up
+    # and flies home): its own speed and course say enough.
+    receding_mps: float = Field(0.2, ge=0)
     # intercept only: "current" judges the rover on its own velocity; "still" asks how soon the
     # threat could be where the rover is now. A fleeing rover outruns its threat, so on its own
     # velocity the risk would vanish the moment it flees and return the moment it stops fleeing.

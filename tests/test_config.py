@@ -124,8 +124,13 @@ def test_guardian_preset_and_campaigns_that_use_it():
     assert extra == {}  # no world: it is for rovers
     assert ours.risk.distance.window == "sliding" and not ours.risk.approach_speed.startup_jump
     assert ours.trigger.min_dwell_s > 0 and ours.behaviours.refuge_choice == "reachable"
+    assert ours.trigger.enabled == ("evade",) and ours.tracking.enabled and ours.risk.closing.enabled
+    fixed, _ = load_config(ROOT / "config/paper-fixed.toml")  # what guardian.toml extends
+    assert fixed.trigger.enabled == ("flee", "protean", "refuge") and not fixed.tracking.enabled
     mixed = load_campaign(ROOT / "config/campaigns/guardian-vs-paper.toml")
-    assert mixed.guardian == ours  # the guardian's sections from guardian.toml ...
+    assert mixed.guardian == fixed  # A, B, C from paper-fixed.toml, and guardian's own as "preset" ...
+    (name, preset), = mixed.presets
+    assert name == "preset" and preset.trigger == ours.trigger and not preset.behaviours.evade.refuges_shelter
     assert mixed.world == load_campaign(ROOT / "config/campaigns/paper.toml").world  # ... the world from paper-2017
     for name in ("paper-noisy", "paper-logged-artefacts-only"):
         assert load_campaign(ROOT / f"config/campaigns/{name}.toml").sets == 150

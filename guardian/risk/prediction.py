@@ -12,7 +12,9 @@ closest approach when the predicted miss distance is within the capture
 radius (``cpa``: the threat keeping its velocity); T >= horizon or no
 prediction (no velocity, i.e. raw readings) gives 0. Off by default.
 ``min_threat_speed_mps`` and ``rover_motion = "still"`` make T the time the
-threat, at max(its speed, the floor), needs to be where the rover is now.
+threat, at max(its speed, the floor), needs to be where the rover is now; the
+floor applies to a threat flying ``airborne_height_m`` or more above the rover
+and not flying away from it faster than ``receding_mps``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,15 @@ class Kinematics:
     threat_velocity: Vec3
 
 
+def _receding(k: Kinematics, speed_mps: float) -> bool:
+    """Whether the threat flies away from the rover (horizontally) faster than ``speed_mps``."""
+    dn, de = k.threat_position[0] - k.rover_position[0], k.threat_position[1] - k.rover_position[1]
+    distance = math.hypot(dn, de)
+    if distance == 0.0:
+        return False
+    return (k.threat_velocity[0] * dn + k.threat_velocity[1] * de) / distance > speed_mps
+
+
 class ClosingFactor:
     __slots__ = ("name", "weight", "config", "prediction")
 
@@ -50,9 +61,12 @@ class ClosingFactor:
             return
         k, config = kinematics, self.config
         rover_velocity = (0.0, 0.0, 0.0) if config.rover_motion == "still" else k.rover_velocity
+        # NED: height above the rover is the rover's down coordinate minus the threat's.
+        airborne = k.rover_position[2] - k.threat_position[2] >= config.airborne_height_m
+        floor = config.min_threat_speed_mps if airborne and not _receding(k, config.receding_mps) else 0.0
         self.prediction = predict_encounter(
             k.rover_position, rover_velocity, k.threat_position, k.threat_velocity,
-            config.capture_radius_m, config.horizontal, config.min_threat_speed_mps,
+            config.capture_radius_m, config.horizontal, floor,
         )
 
     def time_at_risk(self) -> float:
