@@ -43,12 +43,15 @@ def _rover_path(record: dict) -> list[float] | None:
     return truth["rover"] if truth else record.get("own")
 
 
-def _threat_path(record: dict) -> list[float] | None:
+def _threat_points(record: dict) -> list[list[float]]:
+    """Where each drone is in this record: the truth of a campaign trace (every drone), else the
+    daemon's belief about the threat that dominates the risk."""
     truth = record.get("truth")
     if truth:
-        return truth["drone"]
+        return truth.get("drones") or [truth["drone"]]
     threat = record.get("threat") or next(iter(record.get("threats") or {}), None)
-    return (record.get("threats") or {}).get(threat) if threat else None
+    point = (record.get("threats") or {}).get(threat) if threat else None
+    return [] if point is None else [point]
 
 
 def plot_encounter(records: list[dict], path: str | Path, title: str | None = None) -> Path:
@@ -76,9 +79,11 @@ def plot_encounter(records: list[dict], path: str | Path, title: str | None = No
         points = [_rover_path(r) for r in decisions[first : last + 2]]
         ground.plot([p[1] for p in points], [p[0] for p in points], color=BEHAVIOUR_COLOURS.get(behaviour, "black"),
                     linewidth=2.5, solid_capstyle="round")
-    drone = [p for p in (_threat_path(r) for r in decisions) if p is not None]
-    if drone:
-        ground.plot([p[1] for p in drone], [p[0] for p in drone], color="black", linestyle="--", linewidth=1.2, label="drone")
+    points = [_threat_points(r) for r in decisions]
+    for k in range(max((len(p) for p in points), default=0)):
+        drone = [p[k] for p in points if len(p) > k]
+        ground.plot([p[1] for p in drone], [p[0] for p in drone], color="black", linestyle="--", linewidth=1.2,
+                    label="drone" if k == 0 else None)
         ground.scatter([drone[0][1]], [drone[0][0]], marker="^", color="black", zorder=5)
     start = _rover_path(decisions[0])
     ground.scatter([start[1]], [start[0]], marker="o", color=BEHAVIOUR_COLOURS["goal"], zorder=5, label="rover start")

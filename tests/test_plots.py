@@ -55,3 +55,13 @@ def test_campaign_plot_draws_without_the_papers_numbers(tmp_path):
     summary = {"sets": 2, "tables": {"persistent": {"A": {"encounters": 2, "goal_reached": 1, "captured": 1,
                                                            "inconclusive": 0, "triggered": {"flee": 2, "none": 0}}}}}
     assert png_size(plot_campaign(summary, tmp_path / "c.png")) == (1400, 450)
+
+
+def test_a_trace_of_several_drones_draws_each_drone():
+    from guardian.plots import _threat_points
+
+    record = {"truth": {"rover": [0, 0, 0], "drone": [1, 2, -1.7], "drones": [[1, 2, -1.7], [3, 4, -1.7]]}}
+    assert _threat_points(record) == [[1, 2, -1.7], [3, 4, -1.7]]
+    assert _threat_points({"truth": {"rover": [0, 0, 0], "drone": [1, 2, -1.7]}}) == [[1, 2, -1.7]]
+    assert _threat_points({"threat": "x", "threats": {"x": [5, 6, -1]}}) == [[5, 6, -1]]
+    assert _threat_points({"threats": {}}) == []
