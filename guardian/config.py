@@ -196,8 +196,9 @@ class EvadeConfig(Frozen):
     threat_turn_rate_radps: float | None = Field(None, gt=0)
     race_margin_s: float = Field(1.0, ge=0)  # the rover must arrive this much earlier than any threat
     # A race already being run (to the goal or a hideaway) is kept while the lead stays above
-    # race_margin_s minus this (never below 0: a race the threat wins is dropped): a lead wobbling
-    # about the margin must not flip the rover between the goal and a heading every decision.
+    # race_margin_s minus this (beyond the margin: a race predicted lost by a little is still run,
+    # the models being cautious): a lead wobbling about the margin must not flip the rover between
+    # the goal and a heading every decision.
     race_hysteresis_s: float = Field(0.5, ge=0)
     race_sample_m: float = Field(0.5, gt=0)  # spacing of the points the race is judged at along a path
     capture_radius_m: float = Field(0.5, ge=0)  # a threat this close to a point has reached it (race test)

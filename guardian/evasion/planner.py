@@ -206,7 +206,8 @@ class EvadePlanner:
         """The held choice judged on the present positions."""
         if held.reason not in BAND_REASONS:
             result = self._race(rover, heading, held.target, threats)
-            keeps = result.lead_s >= max(0.0, self.config.race_margin_s - self.config.race_hysteresis_s)
+            # race_hysteresis_s beyond the margin keeps a race the model predicts lost by a little.
+            keeps = result.lead_s >= self.config.race_margin_s - self.config.race_hysteresis_s
             return replace(held, safe=keeps, lead_s=result.lead_s)
         if self._separations is not None:
             separation = float(self._separations[held.index])
