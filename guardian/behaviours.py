@@ -21,26 +21,7 @@ import numpy as np
 from guardian.config import BehaviourConfig
 from guardian.evasion import EvadePlanner, ThreatEstimate
 from guardian.events import Behaviour, GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
-
-
-def bearing(origin: Vec2, target: Vec2) -> float:
-    """Bearing from origin to target in the NED plane: 0 = north, pi/2 = east."""
-    return math.atan2(target[1] - origin[1], target[0] - origin[0])
-
-
-def angle_between(a: float, b: float) -> float:
-    """Absolute difference of two angles, in [0, pi]."""
-    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
-
-
-def offset(origin: Vec2, heading: float, distance: float) -> Vec2:
-    return (origin[0] + distance * math.cos(heading), origin[1] + distance * math.sin(heading))
-
-
-def nearest(origin: Vec2, places: tuple[Vec2, ...]) -> Vec2 | None:
-    if not places:
-        return None
-    return min(places, key=lambda p: (p[0] - origin[0]) ** 2 + (p[1] - origin[1]) ** 2)
+from guardian.geometry import angle_between, bearing, nearest, offset
 
 
 class BehaviourPlanner:

@@ -139,20 +139,15 @@ class GuardianCore:
         self.assessment = self.risk.assess(now)
         behaviour = self.trigger.update(now, self.assessment.total)
         threat = positions.get(self.assessment.threat_id) if self.assessment.threat_id else None
-        if behaviour is Behaviour.EVADE:
-            # evade weighs every threat, not only the one that dominates the risk.
-            threats = tuple(
-                ThreatEstimate(position[:2], None if (velocity := velocities.get(threat_id)) is None else velocity[:2])
-                for threat_id, position in positions.items()
-            )
-            intents = self.planner.plan(
-                behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges,
-                heading=self.own.heading_rad, threats=threats,
-            )
-        else:
-            intents = self.planner.plan(
-                behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges
-            )
+        # evade weighs every threat, not only the one that dominates the risk; the others use only that one.
+        threats = () if behaviour is not Behaviour.EVADE else tuple(
+            ThreatEstimate(position[:2], None if (velocity := velocities.get(threat_id)) is None else velocity[:2])
+            for threat_id, position in positions.items()
+        )
+        intents = self.planner.plan(
+            behaviour, now, own[:2], threat[:2] if threat else None, self.goal, self.refuges,
+            heading=self.own.heading_rad, threats=threats,
+        )
         return self._changed(intents)
 
     def record(self, now: float, intents: list[Intent]) -> dict:

@@ -33,10 +33,10 @@ from guardian.config import (
     validate,
 )
 from guardian.core import GuardianCore
-from guardian.trigger import DONE
 from guardian.events import (
     GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
 )
+from guardian.trigger import DONE
 from sim import oracle
 from sim.config import Frozen, WorldConfig
 from sim.metrics import RESPONSES, EncounterResult, tables

@@ -60,10 +60,9 @@ def _draw(rng: np.random.Generator, span: Range) -> float:
 
 
 def _around(rng: np.random.Generator, centre: Point, span: Range) -> Point:
-    """A point ``span`` away from ``centre`` on a uniform bearing."""
+    """A point ``span`` away from ``centre`` on a uniform bearing (the distance is drawn first)."""
     distance = _draw(rng, span)
-    direction = rng.uniform(-math.pi, math.pi)
-    return (centre[0] + distance * math.cos(direction), centre[1] + distance * math.sin(direction))
+    return _offset(centre, distance, float(rng.uniform(-math.pi, math.pi)))
 
 
 def _place(rng: np.random.Generator, rover: Point, half: float, span: Range | None, min_distance: float) -> Point:

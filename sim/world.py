@@ -90,7 +90,7 @@ class World:
         drones = tuple(
             DroneState(start.position[0], start.position[1], config.altitude_m if start.launch_s <= 0.0 else 0.0,
                        start.heading_rad, "hover" if start.launch_s <= 0.0 else "grounded")
-            for config, start in zip(self.drone_configs, scenario.drone_starts())
+            for config, start in zip(self.drone_configs, self.drone_starts(scenario))
         )
         sensing, readings = self._sense(SensingState(), 0.0, rover, drones, scenario, rng)
         state = WorldState(

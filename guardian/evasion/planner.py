@@ -39,8 +39,9 @@ from guardian.config import EvadeConfig
 from guardian.evasion.bands import candidate_headings, choose_heading, first_time_below, predicted_separations
 from guardian.evasion.models import RoverModel, ThreatArrays, ThreatEstimate, ThreatModel, threat_arrays, wrap_angle
 from guardian.evasion.race import race
-from guardian.evasion.refuge import any_threat_within, nearest, occupied_refuge
+from guardian.evasion.refuge import any_threat_within, occupied_refuge
 from guardian.events import Behaviour, GoTo, Hold, Intent, Vec2
+from guardian.geometry import bearing, nearest, offset
 
 #: Why the last choice was made, as recorded in the decision log.
 REASONS = ("race_goal", "refuge", "refuge_stay", "band", "no_safe_band")
@@ -57,14 +58,6 @@ class EvadeChoice:
     index: int | None = None  # band: which candidate heading
     separation_m: float | None = None  # band: predicted minimum separation (inf: no threat)
     lead_s: float | None = None  # race: the rover's smallest lead over any threat (inf: no threat)
-
-
-def offset(origin: Vec2, heading: float, distance: float) -> Vec2:
-    return (origin[0] + distance * math.cos(heading), origin[1] + distance * math.sin(heading))
-
-
-def bearing(origin: Vec2, target: Vec2) -> float:
-    return math.atan2(target[1] - origin[1], target[0] - origin[0])
 
 
 class EvadePlanner:

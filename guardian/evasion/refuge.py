@@ -24,6 +24,7 @@ import numpy as np
 from guardian.evasion.models import RoverModel, ThreatArrays, ThreatModel
 from guardian.evasion.race import race
 from guardian.events import Vec2
+from guardian.geometry import nearest
 
 
 def apollonius_circle(rover: Vec2, threat: Vec2, rover_speed: float, threat_speed: float) -> tuple[Vec2, float] | None:
@@ -49,11 +50,6 @@ def reachable_refuges(
         refuge for refuge in refuges
         if race(position, heading, refuge, threats, rover, model, margin_s, spacing_m).won
     )
-
-
-def nearest(position: Vec2, places: Sequence[Vec2]) -> Vec2 | None:
-    """The place nearest ``position`` (the first of equals), or None."""
-    return min(places, key=lambda place: math.dist(position, place), default=None)
 
 
 def occupied_refuge(position: Vec2, refuges: Sequence[Vec2], radius_m: float) -> Vec2 | None:
