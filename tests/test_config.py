@@ -141,3 +141,25 @@ def test_the_rover_template_states_the_daemon_defaults_as_they_are():
     template, _ = load_config(ROOT / "config" / "rover.toml")
     preset, _ = load_config(ROOT / "config" / "guardian.toml")
     assert template == preset
+
+
+def test_campaign_presets_and_drones_refuse_bad_entries_by_key(tmp_path):
+    paper = str(ROOT / "config/paper-2017.toml")
+    no_file = write(tmp_path, f"[campaign]\npreset = '{paper}'\nconfigurations = ['C', 'mine']\n"
+                              "[campaign.presets]\nmine = { behaviours = { max_speed_mps = 1.0 } }\n")
+    with pytest.raises(ConfigError) as caught:
+        load_campaign(no_file)
+    assert caught.value.key == "campaign.presets.mine" and "file" in caught.value.reason
+    unknown = write(tmp_path, f"[campaign]\npreset = '{paper}'\nconfigurations = ['C', 'mine']\n")
+    with pytest.raises(ConfigError) as caught:
+        load_campaign(unknown)
+    assert caught.value.key == "campaign.configurations" and "'mine'" in caught.value.reason
+    drones = write(tmp_path, f"[campaign]\npreset = '{paper}'\n[[world.drones]]\nspeed_mps = 1.0\n"
+                             "[[world.drones]]\nspeed_mps = -1.0\n")
+    with pytest.raises(ConfigError) as caught:
+        load_campaign(drones)
+    assert caught.value.key == "world.drones.1.speed_mps"
+    backwards = write(tmp_path, f"[campaign]\npreset = '{paper}'\n[world.drone]\nlaunch_s = {{ min = 30.0, max = 0.0 }}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_campaign(backwards)
+    assert caught.value.key == "world.drone.launch_s" and "exceeds" in caught.value.reason
