@@ -13,7 +13,7 @@ from guardian.behaviours import BehaviourPlanner
 from guardian.config import BehaviourConfig, ConfigError, EvadeConfig, GuardianConfig, load_config
 from guardian.core import GuardianCore
 from guardian.evasion import REASONS, EvadePlanner, ThreatEstimate
-from guardian.evasion.bands import candidate_headings, choose_heading, min_separation
+from guardian.evasion.bands import candidate_headings, choose_heading, min_separation, time_within
 from guardian.evasion.models import RoverModel, ThreatModel, threat_arrays
 from guardian.evasion.race import path_distances, race, rover_arrival_times, rover_wins, threat_arrival_times
 from guardian.evasion.refuge import apollonius_circle, in_dominance_region, reachable_refuges
@@ -249,6 +249,55 @@ def test_a_race_being_run_is_kept_until_its_lead_falls_below_the_margin_less_the
     # Lead 0.3 s: given up at once.
     planner.plan(0.2, (0.0, 0.0), 0.0, (10.0, 0.0), (), drone_east_of_goal(5.8))
     assert planner.last_reason == "band"
+
+
+def test_the_start_lead_is_the_threat_time_to_the_rover_less_the_turn_in_place():
+    # Goal 10 m south of a rover facing north: a pi - 0.1 rad turn (3.04 s at 1 rad/s) before it moves.
+    rover = RoverModel(2.0, 1.0, 0.1)
+    model = ThreatModel(1.0, None, 0.5)
+    near = threat_arrays([ThreatEstimate((1.5, 0.0))], model)  # 1.0 m to go at 1 m/s
+    result = race((0.0, 0.0), 0.0, (-10.0, 0.0), near, rover, model, 1.0, 0.5)
+    assert result.start_lead_s == pytest.approx(1.0 - (math.pi - 0.1))
+    assert race((0.0, 0.0), 0.0, (-10.0, 0.0), threat_arrays([], model), rover, model, 1.0, 0.5).start_lead_s == math.inf
+
+
+def test_a_race_lost_where_the_rover_stands_is_dropped_whatever_the_hysteresis():
+    # Goal 10 m south, rover facing it; a drone 9 m north is far behind: race won, held.
+    planner = EvadePlanner(EvadeConfig(check_s=0.0, race_hysteresis_s=10.0), 2.0)
+    planner.plan(0.0, (0.0, 0.0), math.pi, (-10.0, 0.0), (), [ThreatEstimate((9.0, 0.0))])
+    assert planner.last_reason == "race_goal"
+    # Now the rover faces north (its turn takes 3 s) and the drone is 1 m away: the whole-path lead
+    # (-2 s) is within the hysteresis, but the drone reaches the rover while it turns: given up.
+    planner.plan(0.1, (0.0, 0.0), 0.0, (-10.0, 0.0), (), [ThreatEstimate((0.0, 1.0))])
+    assert planner.last_reason != "race_goal"
+
+
+def test_time_within_counts_the_steps_below_the_distance():
+    profile = np.array([[0.1, 3.0], [0.4, 3.0], [0.7, 0.2], [0.2, 3.0]])  # (steps, headings)
+    assert time_within(profile, 0.5, 0.25).tolist() == [0.75, 0.25]
+
+
+def test_when_every_heading_is_caught_at_once_the_shortest_exposure_is_taken():
+    headings = candidate_headings(4)  # N, E, S, W
+    separations = np.zeros(4)
+    captures = np.full(4, 0.25)
+    exposures = np.array([1.0, 0.25, 2.0, 0.5])
+    pick = choose_heading(headings, separations, 2.0, 0.0, 0.0, captures, exposures)
+    assert pick.index == 1 and not pick.safe
+
+
+def test_a_held_unsafe_heading_gives_way_to_one_that_leaves_the_threats_reach_sooner():
+    # Chosen with the drone 2.5 m north: no heading keeps 2 m, 285 degrees keeps the most (0.93 m).
+    planner = EvadePlanner(EvadeConfig(check_s=0.0, replan_s=100.0), 2.0)
+    planner.plan(0.0, (0.0, 0.0), 0.0, None, (), [ThreatEstimate((2.5, 0.0), (-1.0, 0.0))])
+    assert planner.last_reason == "no_safe_band" and math.degrees(planner.choice.heading) == pytest.approx(285.0)
+    # The rover could not act on it (held still); the drone now sits 0.1 m behind it. Both 285 degrees
+    # (a 75-degree turn first) and straight on are caught at once (separation 0, both): by separation
+    # alone the held heading would stay; straight on leaves the drone's reach 1.25 s sooner.
+    planner.plan(0.1, (0.0, 0.0), 0.0, None, (), [ThreatEstimate((-0.1, 0.0), (1.0, 0.0))])
+    choice = planner.choice
+    assert math.degrees(choice.heading) == pytest.approx(0.0)
+    assert (choice.capture_s, choice.exposure_s) == (0.25, 0.25)
 
 
 def test_behaviour_planner_hands_evade_to_the_evade_planner_and_forgets_it_afterwards():

@@ -109,6 +109,16 @@ def first_time_below(separations: np.ndarray, distance_m: float, step_s: float) 
     return np.where(below.any(axis=0), (first + 1) * step_s, math.inf)
 
 
+def time_within(separations: np.ndarray, distance_m: float, step_s: float) -> np.ndarray:
+    """How long each heading's predicted separation stays below ``distance_m`` over the horizon (s).
+
+    With the capture radius it is the rover's exposure: where every heading is caught at the
+    first step (a threat on top of a rover that was held still), the one that leaves the
+    threat's reach soonest, without a long turn first, is the one to take.
+    """
+    return (separations < distance_m).sum(axis=0) * step_s
+
+
 def _pursue_turning_instantly(rover_at, threat_at, step_travel, separations) -> None:
     # Preallocated buffers and a 0-d "one": at 72 x 1 elements numpy's per-call overhead is the cost.
     offset, one = np.empty_like(threat_at), np.array(1.0)
@@ -140,22 +150,25 @@ def safe_headings(separations: np.ndarray, safe_separation_m: float) -> np.ndarr
 def choose_heading(
     headings: np.ndarray, separations: np.ndarray, safe_separation_m: float,
     preferred_bearing: float | None, current_heading: float, capture_times: np.ndarray | None = None,
+    exposure_times: np.ndarray | None = None,
 ) -> BandChoice:
     """The safe heading nearest ``preferred_bearing`` (ties: the larger separation).
 
     Without a preference, or when no heading is safe, the one with the largest separation;
     ties (every heading captured: all at 0) go to the latest ``capture_times`` when given, then
-    to the nearest the preference, else to the smallest turn from ``current_heading``.
+    to the shortest ``exposure_times`` (time within the capture radius), then to the nearest
+    the preference, else to the smallest turn from ``current_heading``.
     """
     safe = safe_headings(separations, safe_separation_m)
     towards = current_heading if preferred_bearing is None else preferred_bearing
     off = np.abs(wrap_angle(headings - towards))
     index = np.arange(headings.shape[0])
     later = np.zeros(headings.shape) if capture_times is None else -np.asarray(capture_times)
+    exposure = np.zeros(headings.shape) if exposure_times is None else np.asarray(exposure_times)
     if preferred_bearing is not None and np.any(safe):
         order = np.lexsort((index, -separations, off))  # the last key sorts first
     else:
-        order = np.lexsort((index, off, later, -separations))
+        order = np.lexsort((index, off, exposure, later, -separations))
     if np.any(safe):
         order = order[safe[order]]
     best = int(order[0])
@@ -164,5 +177,5 @@ def choose_heading(
 
 __all__ = [
     "BandChoice", "candidate_headings", "choose_heading", "horizon_steps", "min_separation", "predicted_separations",
-    "rover_rollout", "safe_headings", "first_time_below",
+    "rover_rollout", "safe_headings", "first_time_below", "time_within",
 ]

@@ -21,8 +21,11 @@ Each decision takes the first of these that applies (the project's issue 11):
    a safe heading nearer the goal's bearing that clears the safe separation by
    ``switch_margin_m``; when it becomes unsafe it gives way at once. A race being run stays
    "safe" while its lead is above race_margin_s - race_hysteresis_s (a Schmitt trigger: won
-   at the margin, lost only well below it). Hysteresis keeps the rover from dithering at a
-   band's edge or round the race margin: every change of course is a turn in place, standing still.
+   at the margin, lost only well below it), unless a threat can reach the rover before its
+   turn in place ends, which no hysteresis excuses. Hysteresis keeps the rover from dithering
+   at a band's edge or round the race margin: every change of course is a turn in place,
+   standing still. Between two unsafe headings the fresh one is taken when it is clearly
+   safer, or predicted caught later, or out of the threat's reach sooner, by ``check_s``.
 
 Everything is a function of the arguments and of the choice held; no clock, no randomness.
 """
@@ -36,7 +39,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from guardian.config import EvadeConfig
-from guardian.evasion.bands import candidate_headings, choose_heading, first_time_below, predicted_separations
+from guardian.evasion.bands import (
+    candidate_headings, choose_heading, first_time_below, predicted_separations, time_within,
+)
 from guardian.evasion.models import RoverModel, ThreatArrays, ThreatEstimate, ThreatModel, threat_arrays, wrap_angle
 from guardian.evasion.race import race
 from guardian.evasion.refuge import any_threat_within, occupied_refuge
@@ -58,6 +63,9 @@ class EvadeChoice:
     index: int | None = None  # band: which candidate heading
     separation_m: float | None = None  # band: predicted minimum separation (inf: no threat)
     lead_s: float | None = None  # race: the rover's smallest lead over any threat (inf: no threat)
+    # band, when no heading is safe: predicted time to capture (inf: none) and time within the capture radius
+    capture_s: float | None = None
+    exposure_s: float | None = None
 
 
 class EvadePlanner:
@@ -71,7 +79,7 @@ class EvadePlanner:
         self.headings = candidate_headings(config.headings)
         self.choice: EvadeChoice | None = None
         self.last_reason: str | None = None
-        self._separations: np.ndarray | None = None  # every heading's, when this decision computed the bands
+        self._bands: np.ndarray | None = None  # every heading's separation profile, when this decision computed it
         self.checked_t = -math.inf  # when the choice in force was last computed or re-checked ...
         self.checked_count = -1  # ... and against how many threats
 
@@ -85,7 +93,7 @@ class EvadePlanner:
         threats: Sequence[ThreatEstimate], force_replan: bool = False,
     ) -> list[Intent]:
         """One decision. ``force_replan`` ignores the hold time (the benchmark computes the bands every call)."""
-        self._separations = None
+        self._bands = None
         arrays = threat_arrays(threats, self.threat_model)
         shelters = tuple(refuges) if self.config.refuges_shelter else ()
         choice = self._decide(t, rover, heading, goal, shelters, arrays, force_replan)
@@ -140,13 +148,19 @@ class EvadePlanner:
         hideaway = nearest(rover, [refuge for refuge, result in races.items() if result.won])
         if hideaway is not None:
             return EvadeChoice("refuge", hideaway, bearing(rover, hideaway), True, t, lead_s=races[hideaway].lead_s)
-        profile = self._profile(rover, heading, self.headings, threats)
-        separations = self._separations = profile.min(axis=0)
-        # Only when no heading is safe can separations tie (all captured, at 0): then the latest capture decides.
+        profile = self._bands = self._profile(rover, heading, self.headings, threats)
+        separations = profile.min(axis=0)
+        # Only when no heading is safe can separations tie (all captured, at 0): then the latest capture
+        # decides, then the shortest time within reach.
         any_safe = bool((separations >= config.safe_separation_m).any())
-        captures = None if any_safe else first_time_below(profile, config.capture_radius_m, config.step_s)
+        captures = exposures = None
+        if not any_safe:
+            captures = first_time_below(profile, config.capture_radius_m, config.step_s)
+            exposures = time_within(profile, config.capture_radius_m, config.step_s)
         preferred = None if goal is None else bearing(rover, goal)
-        pick = choose_heading(self.headings, separations, config.safe_separation_m, preferred, heading, captures)
+        pick = choose_heading(
+            self.headings, separations, config.safe_separation_m, preferred, heading, captures, exposures
+        )
         if not pick.safe:
             # No heading keeps its separation: a place the rover still gets to first, if short of the
             # margin, beats a heading predicted to be caught (the goal first, then the nearest hideaway).
@@ -165,6 +179,8 @@ class EvadePlanner:
         return EvadeChoice(
             "band" if pick.safe else "no_safe_band", target, pick.heading,
             pick.safe, t, index=pick.index, separation_m=pick.separation_m,
+            capture_s=None if captures is None else float(captures[pick.index]),
+            exposure_s=None if exposures is None else float(exposures[pick.index]),
         )
 
     def _held_or_fresh(self, held: EvadeChoice, fresh: EvadeChoice, t, rover, goal) -> EvadeChoice:
@@ -177,7 +193,8 @@ class EvadePlanner:
         if fresh.index == held.index:
             return self._confirm(held, t, rover, goal)
         if not held.safe:
-            if fresh.safe or fresh.separation_m >= held.separation_m + switch:
+            if fresh.safe or fresh.separation_m >= held.separation_m + switch or _escapes_sooner(fresh, held,
+                                                                                               self.config.check_s):
                 return fresh
             return self._confirm(held, t, rover, goal)  # nothing safe: no dithering between unsafe headings
         if fresh.separation_m >= held.separation_m + switch:
@@ -199,15 +216,26 @@ class EvadePlanner:
         """The held choice judged on the present positions."""
         if held.reason not in BAND_REASONS:
             result = self._race(rover, heading, held.target, threats)
-            # race_hysteresis_s beyond the margin keeps a race the model predicts lost by a little.
-            keeps = result.lead_s >= self.config.race_margin_s - self.config.race_hysteresis_s
+            # race_hysteresis_s beyond the margin keeps a race the model predicts lost by a little, as
+            # the model is cautious about the path ahead; but not one lost where the rover stands: a
+            # threat that reaches it before its turn in place ends catches it turning (a rover that
+            # was held still, as the paper's for its first 13 s, then turns towards a goal behind it).
+            keeps = (result.lead_s >= self.config.race_margin_s - self.config.race_hysteresis_s
+                     and result.start_lead_s >= 0.0)
             return replace(held, safe=keeps, lead_s=result.lead_s)
-        if self._separations is not None:
-            separation = float(self._separations[held.index])
+        config = self.config
+        if self._bands is not None:
+            profile = self._bands[:, held.index : held.index + 1]
         else:
-            separation = float(self._profile(rover, heading, np.array([held.heading]), threats).min())
-        safe = separation >= self.config.safe_separation_m
-        return replace(held, reason="band" if safe else "no_safe_band", safe=safe, separation_m=separation)
+            profile = self._profile(rover, heading, np.array([held.heading]), threats)
+        separation = float(profile.min())
+        safe = separation >= config.safe_separation_m
+        capture = exposure = None
+        if not safe:
+            capture = float(first_time_below(profile, config.capture_radius_m, config.step_s)[0])
+            exposure = float(time_within(profile, config.capture_radius_m, config.step_s)[0])
+        return replace(held, reason="band" if safe else "no_safe_band", safe=safe, separation_m=separation,
+                       capture_s=capture, exposure_s=exposure)
 
     @staticmethod
     def _still_applies(held: EvadeChoice | None, goal: Vec2 | None, refuges: tuple[Vec2, ...]) -> bool:
@@ -230,6 +258,20 @@ class EvadePlanner:
         config = self.config
         return predicted_separations(rover, heading, headings, threats, self.rover, self.threat_model,
                                      config.horizon_s, config.step_s, config.leg_m)
+
+
+def _escapes_sooner(fresh: EvadeChoice, held: EvadeChoice, by_s: float) -> bool:
+    """Between two unsafe headings: the fresh one is predicted caught later, or out of reach sooner, by ``by_s``.
+
+    Without this a heading chosen while the rover could not move (held still, as the paper's
+    rover for its first 13 s) is kept when it finally can, though the threat now sits beside it
+    and another heading leaves its reach at once.
+    """
+    if None in (fresh.capture_s, held.capture_s, fresh.exposure_s, held.exposure_s):
+        return False
+    if math.isfinite(held.capture_s) and fresh.capture_s >= held.capture_s + by_s:
+        return True
+    return fresh.capture_s >= held.capture_s and fresh.exposure_s + by_s <= held.exposure_s
 
 
 def _finite_or_none(value: float | None) -> float | None:

@@ -35,6 +35,9 @@ from guardian.events import Vec2
 class RaceResult:
     won: bool
     lead_s: float  # smallest T_t - T_r over the path and the threats (inf with no threat)
+    # T_t - T_r at the start point alone: below 0, a threat reaches the rover before its turn in
+    # place ends, where the race model is exact (a pursuer heads for the rover itself)
+    start_lead_s: float = math.inf
 
 
 def path_distances(start: Vec2, end: Vec2, spacing: float) -> np.ndarray:
@@ -108,7 +111,8 @@ def race(
     rover_times = rover_arrival_times(position, heading, target, distances, rover)
     threat_times = threat_arrival_times(threats, *path_points(position, target, distances), model)
     lead = rover_lead(rover_times, threat_times)
-    return RaceResult(lead >= margin_s, lead)
+    start_lead = float((threat_times[:, 0] - rover_times[0]).min())
+    return RaceResult(lead >= margin_s, lead, start_lead)
 
 
 __all__ = [
