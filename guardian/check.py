@@ -70,6 +70,8 @@ def readiness(service: GuardianService, seconds: float) -> dict:
     for key in ("bad_data", "unknown_message_id", "unsigned_or_badly_signed", "garbage_bytes"):
         if counters[key]:
             rejected[key] = counters[key]
+    for role, reader in service.links.items():  # what each link refused, by cause (guardian/mavlink/links.py)
+        rejected |= {f"{role}_link_{cause}": n for cause, n in sorted(reader.refused.items())}
     return {
         "ready": not problems,
         "problems": problems,

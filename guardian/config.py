@@ -349,6 +349,7 @@ class LinkConfig(Frozen):
     friendly_systems: tuple[int, ...] = (255,)  # ground stations are not threats
     heartbeat_period_s: float = Field(1.0, gt=0)
     collision_period_s: float = Field(1.0, gt=0)  # COLLISION per tracked threat
+    refusal_notice_period_s: float = Field(5.0, gt=0)  # refused packets: one STATUSTEXT per cause per period
 
 
 class CommandConfig(Frozen):
@@ -377,6 +378,10 @@ class SigningConfig(Frozen):
     key_hex: str | None = Field(None, pattern=r"^[0-9a-fA-F]{64}$")  # the 32-byte MAVLink 2 secret key
     link_id: int = Field(0, ge=0, le=255)
     require_signed_telemetry: bool = False  # ignore unsigned messages when a key is set
+    max_streams: int = Field(64, ge=1, le=65536)  # signing streams (system, component, link id) kept; no new ones beyond
+    # The link id the autopilot signs guardian's port with; None: the one it first signs with, following it
+    # only to newer timestamps (guardian/mavlink/signing.py, SigningState.pin_link_id).
+    autopilot_link_id: int | None = Field(None, ge=0, le=255)
 
     @property
     def key(self) -> bytes | None:

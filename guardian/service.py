@@ -25,7 +25,7 @@ from guardian.events import (
 )
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
 from guardian.mavlink.commander import CommandingConfig, RoverCommander, unsupported_autopilot
-from guardian.mavlink.framing import Framer, crc_ok, header_ids
+from guardian.mavlink.links import open_links
 from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
 from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic, geodetic_from_ned, local_from_degE7, ned_from_geodetic
@@ -60,9 +60,8 @@ class GuardianService:
         self.config = config
         link = daemon.link
         self.mav = mavlink.MAVLink(None, srcSystem=link.system_id, srcComponent=link.component_id)
-        self.framer = Framer()
-        # With signed telemetry required every packet must go through pymavlink's signature check.
-        self.skip_unwanted = not (daemon.signing.key is not None and daemon.signing.require_signed_telemetry)
+        # One framer per link, signatures checked by guardian itself (guardian/mavlink/links.py, signing.py).
+        self.signing, self.links = open_links(daemon, signing_timestamp, WANTED_MESSAGE_IDS)
         if daemon.signing.key is not None:
             self._setup_signing(signing_timestamp)
         self.decoder = TelemetryDecoder(
@@ -115,50 +114,25 @@ class GuardianService:
         self.mav.signing.secret_key = signing.key
         self.mav.signing.link_id = signing.link_id
         self.mav.signing.timestamp = timestamp  # 10 us units since 2015-01-01, from the shell's clock
-        self.mav.signing.sign_outgoing = True
-        self.mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: not signing.require_signed_telemetry
+        self.mav.signing.sign_outgoing = True  # outgoing only: what comes in is checked by self.signing
 
     # ------------------------------------------------------------ input
 
-    def receive(self, data: bytes, now: float) -> list[bytes]:
-        """Parse link bytes; returns the complete packets that were read (for the telemetry log)."""
+    def receive(self, data: bytes, now: float, link: str = "autopilot", datagram: bool = False) -> list[bytes]:
+        """Parse one link's bytes (``datagram``: they end on a packet boundary); returns the packets taken
+        (for the telemetry log)."""
+        reader = self.links[link]
         packets: list[bytes] = []
-        rejected_before = self.mav.signing.reject_count
-        garbage_before = self.framer.garbage_bytes
-        self.framer.feed(data)
-        while (packet := self.framer.next()) is not None:
-            msg_id = header_ids(packet)[0]
-            if self.skip_unwanted and msg_id not in WANTED_MESSAGE_IDS and msg_id in mavlink.mavlink_map:
-                # Streams guardian does not use (ATTITUDE, VFR_HUD, ...): checked and logged, not decoded.
-                if crc_ok(packet, msg_id):
-                    packets.append(packet)
-                    self.counters["received"] += 1
-                else:
-                    self.framer.reject(packet)
-                    self.counters["bad_data"] += 1
-                continue
-            try:
-                message = self.mav.decode(bytearray(packet))
-            except mavlink.MAVError as error:
-                if "signature" not in str(error):
-                    self.framer.reject(packet)
-                self.counters["bad_data"] += 1
-                continue
-            if isinstance(message, mavlink.MAVLink_unknown):
-                # Nothing to check an unknown id's packet against: it may be garbage that swallowed
-                # the start of real packets, so cut again from its next byte (it is unusable anyway).
-                self.counters["unknown_message_id"] += 1
-                self.framer.reject(packet)
-                continue
+        for packet, message in reader.read(data, now, datagram):
             packets.append(packet)
-            self.counters["received"] += 1
-            self.handle_message(message, now)
-        if self.framer.garbage_bytes != garbage_before:
-            self.counters["garbage_bytes"] += self.framer.garbage_bytes - garbage_before
-        refused = self.mav.signing.reject_count - rejected_before
-        if refused:
-            self.counters["unsigned_or_badly_signed"] += refused
-            self._notice(f"refused {refused} unsigned or badly signed message(s)", now, "warning")
+            if message is not None:
+                self.handle_message(message, now)
+        self.counters.update(reader.take_counts())
+        for text in reader.take_notices():
+            self._notice(text, now, "warning")
+        if self.signing is not None:
+            # "Timestamp Handling": what guardian signs next follows the newest timestamp it accepted.
+            self.mav.signing.timestamp = max(self.mav.signing.timestamp, self.signing.local_timestamp)
         return packets
 
     def handle_message(self, message, now: float) -> None:

@@ -151,41 +151,6 @@ def test_packets_not_decoded_are_still_checked():
     assert "bad checksum" in reader.skipped[0].reason
 
 
-def test_framer_cuts_packets_across_chunks_and_skips_garbage():
-    from guardian.mavlink.framing import Framer
-
-    frames = packets(3)
-    stream = b"junk" + frames[0] + frames[1] + frames[2]
-    framer = Framer()
-    got = []
-    for start in range(0, len(stream), 7):  # seven-byte chunks, as a TCP stream may deliver them
-        framer.feed(stream[start:start + 7])
-        while (packet := framer.next()) is not None:
-            got.append(packet)
-    assert got == frames and framer.garbage_bytes == 4 and framer.pending == b""
-
-
-def test_framer_resync_after_a_fake_header_keeps_every_real_packet():
-    from guardian.mavlink.framing import Framer
-
-    frames = packets(3)
-    fake = b"\xfd\x02\x00\x00"  # looks like the start of a 14-byte packet and swallows the next one's head
-    framer = Framer()
-    framer.feed(fake + b"".join(frames))
-    decoder = mavlink.MAVLink(None)
-    good = []
-    while (packet := framer.next()) is not None:
-        try:
-            message = decoder.decode(bytearray(packet))
-        except mavlink.MAVError:
-            message = None
-        if message is None or isinstance(message, mavlink.MAVLink_unknown):  # as GuardianService does
-            framer.reject(packet)
-            continue
-        good.append(packet)
-    assert good == frames and framer.garbage_bytes == len(fake)
-
-
 def test_a_false_length_with_an_unknown_id_does_not_swallow_good_records():
     frames = packets(4)
     data = bytearray(tlog_bytes(frames))

@@ -66,7 +66,8 @@ def test_guardian_identifies_as_a_companion_computer(pilot):
 
 
 def test_garbage_bytes_are_counted_not_fatal(pilot):
-    pilot.service.receive(b"\xfd\x09garbage that is not mavlink" * 3, 1.0)
+    # A v2 magic, a length and flags this library knows: the start of a packet, until its checksum fails.
+    pilot.service.receive(b"\xfd\x09\x00garbage that is not mavlink" * 3, 1.0)
     counters = pilot.service.counters
     assert counters["garbage_bytes"] > 0 and counters["bad_data"] + counters["unknown_message_id"] >= 1
     assert counters["received"] > 0  # what came before still counts
