@@ -60,7 +60,7 @@ from guardian.mavlink.units import (
     valid_lat_lon,
 )
 from sim import drone as drone_msgs
-from sim.link import LinkError, Out, mavlink
+from sim.link import SIGNING_REFUSALS, LinkError, Out, mavlink
 from sim.mission import GLOBAL_FRAMES, MISSION, RALLY, Item, MissionProtocol, waypoint
 from sim.scenarios import Scenario
 from sim.vehicles import DroneState, RoverControl, RoverState, step_rover, wrap
@@ -1020,7 +1020,7 @@ class RoverAutopilot:
             counters.bad_frames += 1
         elif error.kind == "unknown_msg_id":
             counters.unknown_msg_ids += 1
-        elif error.kind in ("unsigned", "bad_signature"):
+        elif error.kind in SIGNING_REFUSALS:  # unsigned, or badly signed, replayed, stale...: refused
             if error.kind == "unsigned":
                 counters.unsigned_rejected += 1
             else:

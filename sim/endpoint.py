@@ -20,7 +20,7 @@ import numpy as np
 
 from sim.autopilot import RoverAutopilot
 from sim.faults import FaultConfig, LinkFaults
-from sim.link import Codec, EndpointSpec, Out, signing_timestamp
+from sim.link import Codec, EndpointSpec, Out, SigningState, signing_timestamp
 
 MAX_TCP_BACKLOG = 1 << 20  # bytes queued for a TCP client that does not read; beyond it, drop
 GRACE_S = 0.2  # default wall time after --once's outcome, to let the last messages leave
@@ -44,6 +44,7 @@ class _Channel:
     write: Callable[[bytes], None]
     faults_out: LinkFaults | None
     faults_in: LinkFaults | None
+    datagrams: bool = False  # what arrives ends on packet boundaries (UDP)
     closed: bool = False
 
 
@@ -78,6 +79,8 @@ class SimEndpoint:
         self.on_outcome: Callable[[dict], None] | None = None  # told the moment the encounter ends
         self.log = log
         self.stats = EndpointStats()
+        # One signing state for every channel, so a packet replayed from one client onto another is a replay.
+        self.signing = SigningState(key, signing_timestamp(time.time())) if key else None
         self.listening: list[str] = []
         self._channels: dict[int, _Channel] = {}
         self._next_id = 0
@@ -156,7 +159,7 @@ class SimEndpoint:
 
     # ------------------------------------------------------------ channels
 
-    def _new_channel(self, name: str, write: Callable[[bytes], None]) -> _Channel:
+    def _new_channel(self, name: str, write: Callable[[bytes], None], datagrams: bool = False) -> _Channel:
         cid = self._next_id
         self._next_id += 1
         seeds = np.random.SeedSequence(entropy=self.fault_seed, spawn_key=(cid,)).spawn(2)
@@ -165,8 +168,9 @@ class SimEndpoint:
             faults_out = LinkFaults(self.faults, np.random.default_rng(seeds[0]))
         if self.faults.active and self.fault_direction in ("both", "in"):
             faults_in = LinkFaults(self.faults, np.random.default_rng(seeds[1]))
-        codec = Codec(self.key, signing_timestamp(time.time()) if self.key else 0, link_id=cid & 0xFF)
-        channel = _Channel(cid, name, codec, write, faults_out, faults_in)
+        codec = Codec(self.key, signing_timestamp(time.time()) if self.key else 0, link_id=cid & 0xFF,
+                      signing=self.signing)
+        channel = _Channel(cid, name, codec, write, faults_out, faults_in, datagrams)
         self._channels[cid] = channel
         self.stats.channels_opened += 1
         self._dispatch(self.ap.greeting(), only=channel)
@@ -222,7 +226,7 @@ class SimEndpoint:
 
     def _decode(self, channel: _Channel, data: bytes) -> None:
         now = self.sim_now()
-        for item in channel.codec.decode(data):
+        for item in channel.codec.decode(data, whole=channel.datagrams):
             self.stats.received += 1
             self._dispatch(self.ap.handle(item, now, channel.id))
 
@@ -283,7 +287,7 @@ class _UdpOut(asyncio.DatagramProtocol):
             if not transport.is_closing():
                 transport.sendto(data)
 
-        self.channel = self.endpoint._new_channel(self.name, write)
+        self.channel = self.endpoint._new_channel(self.name, write, datagrams=True)
 
     def datagram_received(self, data: bytes, addr) -> None:
         self.endpoint._received(self.channel, data)
@@ -314,7 +318,7 @@ class _UdpIn(asyncio.DatagramProtocol):
                 if not transport.is_closing():
                     transport.sendto(packet, addr)
 
-            channel = self.endpoint._new_channel(f"udp {addr}", write)
+            channel = self.endpoint._new_channel(f"udp {addr}", write, datagrams=True)
             self.peers.channels[addr] = channel
         self.endpoint._received(channel, data)
 

@@ -96,7 +96,8 @@ def test_random_bytes_never_raise():
         if rnd.random() < 0.3:
             blob = blob[: len(blob) // 2] + bytes([0xFD]) + blob[len(blob) // 2:]
         codec.decode(blob)
-    assert any(not isinstance(o, LinkError) for o in codec.decode(b"\xfd\x09" + valid))
+    # Whatever the junk left pending is at most one packet long (280 bytes): a few good frames get through.
+    assert any(not isinstance(o, LinkError) for o in codec.decode(b"\xfd\x09" + valid * 10))
 
 
 def test_signed_link_accepts_signed_rejects_unsigned_and_wrong_key():
@@ -120,7 +121,7 @@ def test_replayed_signed_frame_is_rejected():
     codec = Codec(KEY)
     data = frame(gcs(KEY), set_mode())
     assert codec.decode(data)[0].get_type() == "COMMAND_LONG"
-    assert codec.decode(data)[0].kind == "bad_signature"  # same timestamp again
+    assert codec.decode(data)[0].kind == "replay"  # same stream, same timestamp again
 
 
 def test_unsigned_link_reads_signed_frames():
@@ -147,7 +148,7 @@ def test_signing_key_forms():
 
 @pytest.mark.parametrize("text,expected", [
     ("tcpin:127.0.0.1:5760", ("tcpin", "127.0.0.1", 5760)),
-    ("tcp:0.0.0.0:5760", ("tcpin", "0.0.0.0", 5760)),
+    ("udp:0.0.0.0:14550", ("udpin", "0.0.0.0", 14550)),  # pymavlink's udp: listens
     ("udpin:127.0.0.1:0", ("udpin", "127.0.0.1", 0)),
     ("udpout:127.0.0.1:14550", ("udpout", "127.0.0.1", 14550)),
 ])
@@ -161,3 +162,8 @@ def test_parse_endpoint(text, expected):
 def test_parse_endpoint_refuses(text):
     with pytest.raises(ValueError):
         parse_endpoint(text)
+
+
+def test_tcp_connects_in_pymavlink_so_the_simulator_says_to_listen_with_tcpin():
+    with pytest.raises(ValueError, match=r"cannot use tcp:, which connects.*use tcpin:HOST:PORT"):
+        parse_endpoint("tcp:0.0.0.0:5760")
