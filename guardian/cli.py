@@ -84,8 +84,10 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
 
 @main.command()
 @click.option("--connect", required=True, metavar="URL",
-              help="The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:..., serial:DEV:BAUD.")
-@click.option("--threats", metavar="URL", default=None, help="A second link that carries threat sources.")
+              help="The autopilot link, pymavlink style: tcp:HOST:PORT (connect), tcpin:HOST:PORT (listen), "
+                   "udpin:HOST:PORT or udp: (listen), udpout:HOST:PORT (send), serial:DEV:BAUD.")
+@click.option("--threats", metavar="URL", default=None,
+              help="A second link for threat sources only (ADS-B, Remote ID, radar); it never speaks for the rover.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A preset (TOML); its [world] section, if any, is ignored.")
 @click.option("--configuration", type=click.Choice(["A", "B", "C"]), default=None,
@@ -122,7 +124,10 @@ def _on_links(connect: str, threats: str | None, start):
     try:
         return start()
     except OSError as error:  # a port that cannot be opened or bound (pyserial's errors are OSErrors too)
-        raise click.ClickException(f"cannot open the link: {error}") from None
+        hint = ""
+        if any(url.strip().lower().startswith("udp:") for url in filter(None, (connect, threats))):
+            hint = " (udp: listens on HOST:PORT, as in pymavlink and MAVProxy; to send there, write udpout:)"
+        raise click.ClickException(f"cannot open the link: {error}{hint}") from None
 
 
 @main.command()
@@ -360,7 +365,7 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 
 @main.command(name="sim")
 @click.option("--listen", "listen", multiple=True, metavar="URL",
-              help="Where to serve, pymavlink style: tcpin:HOST:PORT (tcp: too), udpin:HOST:PORT, udpout:HOST:PORT. "
+              help="Where to serve, pymavlink style: tcpin:HOST:PORT, udpin:HOST:PORT (udp: too), udpout:HOST:PORT. "
                    "Repeatable. [default: tcpin:127.0.0.1:5760 and udpout:127.0.0.1:14550, like ArduPilot SITL]")
 @click.option("--scenario", "scenario_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A scenario TOML file (rover, drone, goal, refuge in local NED metres).")

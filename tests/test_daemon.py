@@ -2,18 +2,19 @@
 
 import asyncio
 import logging
-import socket
 
 import pytest
 
 from guardian.config import GuardianConfig
 from guardian.daemon.runner import Daemon
-from guardian.daemon.transport import Endpoint, parse_endpoint
+from guardian.daemon.transport import Endpoint, MemoryLink, parse_endpoint
 
 
 @pytest.mark.parametrize("text, endpoint", [
     ("udpin:127.0.0.1:14550", Endpoint("udpin", "127.0.0.1", 14550)),
-    ("udp:10.0.0.2:14550", Endpoint("udpout", "10.0.0.2", 14550)),
+    ("udp:0.0.0.0:14550", Endpoint("udpin", "0.0.0.0", 14550)),  # pymavlink's and MAVProxy's udp: listens
+    ("udpout:10.0.0.2:14550", Endpoint("udpout", "10.0.0.2", 14550)),
+    ("udpin:127.0.0.1:0", Endpoint("udpin", "127.0.0.1", 0)),  # a listener may let the system pick
     ("tcp:127.0.0.1:5760", Endpoint("tcp", "127.0.0.1", 5760)),
     ("tcpin:0.0.0.0:5762", Endpoint("tcpin", "0.0.0.0", 5762)),
     ("/dev/ttyACM0:115200", Endpoint("serial", device="/dev/ttyACM0", baud=115200)),
@@ -26,6 +27,7 @@ def test_connection_strings(text, endpoint):
 @pytest.mark.parametrize("text, message", [
     ("udpin:127.0.0.1", "expected udpin:HOST:PORT"),
     ("tcp:host:99999", "port from 1 to 65535"),
+    ("udpout:127.0.0.1:0", "port from 1 to 65535"),  # nobody to send to on port 0
     ("carrier-pigeon:1:2", "unknown link type"),
     ("/dev/ttyACM0:fast", "not a number"),
 ])
@@ -34,17 +36,11 @@ def test_bad_connection_strings_say_what_is_wrong(text, message):
         parse_endpoint(text)
 
 
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 def test_a_failing_handler_stops_the_daemon_with_status_1_and_a_logged_traceback(tmp_path, caplog):
-    port = free_port()
-    daemon = Daemon(GuardianConfig(), f"udpin:127.0.0.1:{port}", log_dir=tmp_path)
+    link = MemoryLink()
+    daemon = Daemon(GuardianConfig(), link, log_dir=tmp_path)
 
-    def broken(data, now):
+    def broken(data, now, **link_and_framing):
         raise RuntimeError("handler exploded")
 
     daemon.service.receive = broken
@@ -52,8 +48,7 @@ def test_a_failing_handler_stops_the_daemon_with_status_1_and_a_logged_traceback
     async def scenario():
         running = asyncio.create_task(daemon.run())
         await asyncio.sleep(0.3)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
-            sender.sendto(b"\xfd\x00", ("127.0.0.1", port))
+        link.deliver(b"\xfd\x00")
         return await asyncio.wait_for(running, 5)
 
     with caplog.at_level(logging.ERROR, logger="guardian.daemon"):
@@ -61,6 +56,7 @@ def test_a_failing_handler_stops_the_daemon_with_status_1_and_a_logged_traceback
     assert status == 1
     assert "handler failed" in caplog.text and "handler exploded" in caplog.text
     assert (tmp_path / "decisions.jsonl").read_text().rstrip().endswith("}")  # logs closed cleanly
+    assert link.closed
 
 
 def test_a_link_that_cannot_be_opened_is_a_clear_error():

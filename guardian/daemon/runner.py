@@ -26,25 +26,29 @@ from pathlib import Path
 import numpy as np
 
 from guardian.config import GuardianConfig
-from guardian.daemon.transport import open_link
+from guardian.daemon.transport import Link, open_link
 from guardian.events import ResumeTask
 from guardian.logs.decisions import DecisionLog
 from guardian.logs.tlog import TlogWriter
+from guardian.mavlink.framing import header_ids
+from guardian.mavlink.links import LinkRole
+from guardian.mavlink.signing import signing_timestamp
 from guardian.service import POLL_PERIOD_S, GuardianService
 
 log = logging.getLogger("guardian.daemon")
-SIGNING_EPOCH = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
 
 
 def signing_timestamp_now() -> int:
-    return int((time.time() - SIGNING_EPOCH) * 100_000)
+    return signing_timestamp(time.time())
 
 
 @dataclass
 class Daemon:
+    """``connect`` and ``threats``: connection strings, or links already made (a MemoryLink in tests)."""
+
     config: GuardianConfig
-    connect: str
-    threats: str | None = None
+    connect: str | Link
+    threats: str | Link | None = None
     log_dir: Path | None = None
     seed: int = 0
     service: GuardianService = field(init=False)
@@ -52,7 +56,12 @@ class Daemon:
 
     def __post_init__(self) -> None:
         self.service = GuardianService(self.config, np.random.default_rng(self.seed), signing_timestamp_now())
-        self.links = [open_link(self.connect)] + ([open_link(self.threats)] if self.threats else [])
+        # Each link by its role: the service gives each its own framer and rules (guardian/mavlink/links.py).
+        self.links: dict[str, Link] = {LinkRole.AUTOPILOT.value: _link(self.connect)}
+        if self.threats is not None:
+            self.links[LinkRole.THREATS.value] = _link(self.threats)
+        link = self.config.daemon.link
+        self.autopilot_identity = (link.system_id, link.autopilot_component)
         self.epoch_offset_us = time.time_ns() // 1000 - time.monotonic_ns() // 1000
         self.tlog: TlogWriter | None = None
         self.decisions: DecisionLog | None = None
@@ -80,13 +89,17 @@ class Daemon:
     def _now(self) -> float:
         return self._stamp_us() / 1e6
 
-    def _received(self, data: bytes) -> None:
+    def _received(self, role: str, data: bytes) -> None:
         try:
             stamp = self._stamp_us()
-            packets = self.service.receive(data, stamp / 1e6)
+            link = self.links[role]
+            packets = self.service.receive(data, stamp / 1e6, link=role, datagram=link.datagrams)
             if self.tlog is not None:
                 for packet in packets:
                     self.tlog.write(stamp, packet)
+            if role == LinkRole.AUTOPILOT.value and any(
+                    header_ids(packet)[1:] == self.autopilot_identity for packet in packets):
+                link.heard_autopilot(stamp / 1e6)  # a listening UDP link answers this sender from now on
             self._flush()
         except Exception as error:  # a broken handler must not be silently swallowed by the loop
             self._fail(error)
@@ -95,7 +108,7 @@ class Daemon:
         outgoing = self.service.take_outgoing()
         if outgoing:
             stamp = self._stamp_us()
-            autopilot = self.links[0]
+            autopilot = self.links[LinkRole.AUTOPILOT.value]
             for packet in outgoing:
                 autopilot.send(packet)
                 if self.tlog is not None:
@@ -124,9 +137,10 @@ class Daemon:
             loop.add_signal_handler(signum, self.stopping.set)
         self._open_logs()
         try:
-            for link in self.links:
-                await link.start(self._received)
-            log.info("guardian running on %s%s", self.connect, f" (threats on {self.threats})" if self.threats else "")
+            for role, link in self.links.items():
+                await link.start(lambda data, role=role: self._received(role, data))
+                # The real port of a listener asked for port 0: tests and scripts read it here.
+                log.info("guardian %s link on %s", role, link.endpoint)
             while not self.stopping.is_set():
                 try:
                     self.service.poll(self._now())
@@ -159,15 +173,21 @@ class Daemon:
             self._flush()
 
     def _close(self) -> None:
-        for link in self.links:
+        for link in self.links.values():
             link.close()
         if self.decisions is not None:
             self.decisions.write({"kind": "stopped", "link_t": self._now(), "commands": self.service.command_summary(),
                                   "counters": dict(self.service.counters), "rejected": dict(self.service.decoder.rejected)
-                                  | dict(self.service.core.rejected)})
+                                  | dict(self.service.core.rejected),
+                                  "links_refused": {role: dict(reader.refused)
+                                                    for role, reader in self.service.links.items() if reader.refused}})
             self.decisions.close()
         if self.tlog is not None:
             self.tlog.close()
+
+
+def _link(link: str | Link) -> Link:
+    return open_link(link) if isinstance(link, str) else link
 
 
 def run_daemon(config: GuardianConfig, connect: str, threats: str | None, log_dir: Path | None) -> int:

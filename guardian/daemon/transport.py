@@ -1,11 +1,20 @@
-"""Links the daemon speaks over, named with pymavlink-style connection strings.
+"""Links the daemon speaks over, named with pymavlink-style connection strings (guardian/mavlink/endpoints.py).
 
-- ``udpin:HOST:PORT``  listen for datagrams; reply to whoever sent the last one
-- ``udpout:HOST:PORT`` (or ``udp:``) send to HOST:PORT; read its replies
 - ``tcp:HOST:PORT``    connect (and reconnect) to a TCP server, as to SITL's 5760
 - ``tcpin:HOST:PORT``  accept one TCP client at a time
+- ``udpin:HOST:PORT``  listen for datagrams (``udp:`` too); answer the autopilot's address
+- ``udpout:HOST:PORT`` send to HOST:PORT; read its replies
 - ``serial:DEVICE[:BAUD]`` or a bare ``/dev/...[:BAUD]`` (default 57600)
-Each link only moves bytes: ``start(on_bytes)``, ``send(data)``, ``close()``.
+
+Each link only moves bytes: ``start(on_bytes)``, ``send(data)``, ``close()``;
+``datagrams`` says whether what it delivers ends on packet boundaries, and a
+listener's ``endpoint`` carries the port it really got (port 0: any free one).
+:class:`MemoryLink` is a link without a socket, for tests.
+
+A listening UDP link answers the address the autopilot's packets come from
+(the daemon tells it with ``heard_autopilot``), never simply whoever sent
+last: one junk datagram every few milliseconds would otherwise divert
+guardian's heartbeats and commands to its sender.
 """
 
 from __future__ import annotations
@@ -13,56 +22,61 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+
+from guardian.mavlink.endpoints import Endpoint, parse_endpoint
+
+__all__ = ["Endpoint", "MemoryLink", "PeerChoice", "SerialLink", "TcpLink", "UdpLink", "open_link", "parse_endpoint"]
 
 log = logging.getLogger("guardian.transport")
 
 OnBytes = Callable[[bytes], None]
 RECONNECT_S = 1.0
+#: A listening UDP link moves to another autopilot address only after the current one was silent this long.
+PEER_SWITCH_S = 3.0
 
 
-@dataclass(frozen=True)
-class Endpoint:
-    kind: str  # udpin, udpout, tcp, tcpin, serial
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 57600
+class PeerChoice:
+    """Whom a listening UDP link answers (sans-I/O, time as an argument).
 
+    The first address the autopilot is heard from is kept; another address the
+    autopilot is heard from takes over only once the kept one has been silent
+    for ``switch_after_s`` (the autopilot restarted on another port, a router
+    moved), so packets forged with the autopilot's identity from elsewhere do
+    not take guardian's replies while the real autopilot still speaks.
+    """
 
-def parse_endpoint(text: str) -> Endpoint:
-    """A pymavlink-style connection string as an :class:`Endpoint`; ValueError says what is wrong."""
-    if text.startswith("/dev/") or text.startswith("serial:") or text.upper().startswith("COM"):
-        rest = text.removeprefix("serial:")
-        device, _, baud = rest.partition(":")
-        if not device:
-            raise ValueError(f"{text!r}: a serial link needs a device, e.g. serial:/dev/ttyACM0:115200")
-        try:
-            return Endpoint("serial", device=device, baud=int(baud) if baud else 57600)
-        except ValueError:
-            raise ValueError(f"{text!r}: baud rate {baud!r} is not a number") from None
-    kind, _, address = text.partition(":")
-    kind = {"udp": "udpout"}.get(kind, kind)
-    if kind not in ("udpin", "udpout", "tcp", "tcpin"):
-        raise ValueError(f"{text!r}: unknown link type {kind!r}; use udpin:, udpout:, tcp:, tcpin: or serial:")
-    host, _, port = address.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"{text!r}: expected {kind}:HOST:PORT with a port from 1 to 65535")
-    return Endpoint(kind, host=host, port=int(port))
+    def __init__(self, switch_after_s: float = PEER_SWITCH_S):
+        self.switch_after_s = switch_after_s
+        self.address: tuple | None = None
+        self.heard_at = float("-inf")
+        self.switches = 0
+
+    def heard_autopilot(self, address: tuple, now: float) -> None:
+        if address == self.address:
+            self.heard_at = now
+        elif self.address is None or now - self.heard_at > self.switch_after_s:
+            if self.address is not None:
+                self.switches += 1
+                log.warning("the autopilot now answers from %s (was %s)", address, self.address)
+            self.address, self.heard_at = address, now
 
 
 class UdpLink(asyncio.DatagramProtocol):
+    datagrams = True
+
     def __init__(self, endpoint: Endpoint):
         self.endpoint = endpoint
-        self.peer = None if endpoint.kind == "udpin" else (endpoint.host, endpoint.port)
+        self.peers = PeerChoice() if endpoint.kind == "udpin" else None
         self.transport: asyncio.DatagramTransport | None = None
         self.on_bytes: OnBytes = lambda data: None
+        self._sender: tuple | None = None  # the address of the datagram being delivered
 
     async def start(self, on_bytes: OnBytes) -> None:
         self.on_bytes = on_bytes
         loop = asyncio.get_running_loop()
         if self.endpoint.kind == "udpin":
             await loop.create_datagram_endpoint(lambda: self, local_addr=(self.endpoint.host, self.endpoint.port))
+            self.endpoint = self.endpoint.with_port(self.transport.get_extra_info("sockname")[1])
         else:
             await loop.create_datagram_endpoint(lambda: self, remote_addr=(self.endpoint.host, self.endpoint.port))
 
@@ -70,21 +84,28 @@ class UdpLink(asyncio.DatagramProtocol):
         self.transport = transport
 
     def datagram_received(self, data: bytes, addr) -> None:
-        if self.endpoint.kind == "udpin":
-            self.peer = addr
-        self.on_bytes(data)
+        self._sender = addr
+        try:
+            self.on_bytes(data)
+        finally:
+            self._sender = None
+
+    def heard_autopilot(self, now: float) -> None:
+        """The datagram being delivered carried the autopilot's own packets: answer that address."""
+        if self.peers is not None and self._sender is not None:
+            self.peers.heard_autopilot(self._sender, now)
 
     def error_received(self, exc: Exception) -> None:
         # ICMP port unreachable while the peer is not up yet: keep going.
         log.debug("udp error on %s: %s", self.endpoint, exc)
 
     def send(self, data: bytes) -> None:
-        if self.transport is None or self.peer is None:
+        if self.transport is None:
             return
-        if self.endpoint.kind == "udpin":
-            self.transport.sendto(data, self.peer)
-        else:
+        if self.peers is None:
             self.transport.sendto(data)
+        elif self.peers.address is not None:
+            self.transport.sendto(data, self.peers.address)
 
     def close(self) -> None:
         if self.transport is not None:
@@ -92,6 +113,8 @@ class UdpLink(asyncio.DatagramProtocol):
 
 
 class TcpLink:
+    datagrams = False
+
     def __init__(self, endpoint: Endpoint):
         self.endpoint = endpoint
         self.writer: asyncio.StreamWriter | None = None
@@ -103,6 +126,7 @@ class TcpLink:
         self.on_bytes = on_bytes
         if self.endpoint.kind == "tcpin":
             self.server = await asyncio.start_server(self._serve, self.endpoint.host, self.endpoint.port)
+            self.endpoint = self.endpoint.with_port(self.server.sockets[0].getsockname()[1])
         else:
             self.task = asyncio.get_running_loop().create_task(self._connect_forever())
 
@@ -133,6 +157,9 @@ class TcpLink:
         if self.writer is not None and not self.writer.is_closing():
             self.writer.write(data)
 
+    def heard_autopilot(self, now: float) -> None:
+        """One peer per connection: nothing to choose."""
+
     def close(self) -> None:
         if self.task is not None:
             self.task.cancel()
@@ -144,6 +171,8 @@ class TcpLink:
 
 class SerialLink:
     """A serial port through pyserial, read when the event loop says it is readable."""
+
+    datagrams = False
 
     def __init__(self, endpoint: Endpoint):
         self.endpoint = endpoint
@@ -159,10 +188,45 @@ class SerialLink:
         if self.port is not None:
             self.port.write(data)
 
+    def heard_autopilot(self, now: float) -> None:
+        """A wire has one peer."""
+
     def close(self) -> None:
         if self.port is not None:
             asyncio.get_running_loop().remove_reader(self.port.fileno())
             self.port.close()
+
+
+class MemoryLink:
+    """A link without a socket: ``deliver(data)`` plays bytes in, ``sent`` keeps what the daemon sent."""
+
+    def __init__(self, name: str = "memory", datagrams: bool = True):
+        self.endpoint = name
+        self.datagrams = datagrams
+        self.sent: list[bytes] = []
+        self.on_bytes: OnBytes | None = None
+        self.closed = False
+        self.autopilot_heard = 0
+
+    async def start(self, on_bytes: OnBytes) -> None:
+        self.on_bytes = on_bytes
+
+    def deliver(self, data: bytes) -> None:
+        if self.on_bytes is None:
+            raise RuntimeError("the memory link was not started")
+        self.on_bytes(data)
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(data)
+
+    def heard_autopilot(self, now: float) -> None:
+        self.autopilot_heard += 1
+
+    def close(self) -> None:
+        self.closed = True
+
+
+Link = UdpLink | TcpLink | SerialLink | MemoryLink
 
 
 def open_link(text: str) -> UdpLink | TcpLink | SerialLink:
