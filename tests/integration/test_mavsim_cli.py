@@ -171,7 +171,8 @@ def test_packet_loss_flag_drops_about_that_share(tmp_path):
 def test_bad_arguments_fail_with_a_reason(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('drone = [1, 2]\ngoal = [3, 4]\nrefuge = [0, 0]\nspeed = 3\n')
-    for args, reason in ((["--listen", "serial:/dev/ttyS0"], "expected tcpin"),
+    for args, reason in ((["--listen", "serial:/dev/ttyS0"], "cannot use a serial port; use tcpin:HOST:PORT"),
+                         (["--listen", "tcp:127.0.0.1:5760"], "tcp:, which connects to a TCP server"),
                          (["--scenario", str(bad)], "speed: unknown key"),
                          (["--home", "95,0"], "--home"),
                          (["--config", str(tmp_path / "missing.toml")], "no such file")):
