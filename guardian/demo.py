@@ -15,11 +15,11 @@ import json
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,16 +65,47 @@ class DemoPlan:
         return self.preset if self.world is None else self.world
 
 
-def free_udp_ports(count: int) -> list[int]:
-    """``count`` distinct free loopback ports: every probe stays bound until all are chosen, so none repeats."""
-    probes = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(count)]
-    try:
-        for probe in probes:
-            probe.bind(("127.0.0.1", 0))
-        return [probe.getsockname()[1] for probe in probes]
-    finally:
-        for probe in probes:
-            probe.close()
+def sim_endpoints(sim: subprocess.Popen, on_line: Callable[[str], None], timeout: float = READY_TIMEOUT_S) -> list[str]:
+    """What ``guardian sim`` serves on, with the ports it really got (``--listen ...:0``), in order.
+
+    Read from its stderr as it starts: ``listening udpin:127.0.0.1:PORT`` for each endpoint, then ``ready``. No
+    port is probed for and given up, for another process to take in between. A thread goes on reading; every
+    line goes to ``on_line``.
+    """
+    lines: queue.Queue[str | None] = queue.Queue()
+
+    def pump() -> None:
+        try:
+            for line in sim.stderr:
+                on_line(line)
+                lines.put(line)
+        except (OSError, ValueError):  # the stream closed under the reader: the process is being stopped
+            pass
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    endpoints, deadline = [], time.monotonic() + timeout
+    while True:
+        try:
+            line = lines.get(timeout=max(0.01, deadline - time.monotonic()))
+        except queue.Empty:
+            raise DemoError(f"the simulator did not start within {timeout:.0f} s") from None
+        if line is None:
+            raise DemoError(f"the simulator exited early with status {sim.wait()}")
+        if line.startswith("guardian sim: listening "):
+            endpoints.append(line.split()[-1])
+        elif line.startswith("guardian sim: ready"):
+            return endpoints
+
+
+def _logger(log) -> Callable[[str], None]:
+    def write(line: str) -> None:
+        try:
+            log.write(line)
+            log.flush()
+        except ValueError:  # the demo closed the log before the sim's last line: nothing left to keep it for
+            pass
+    return write
 
 
 @dataclass
@@ -153,17 +184,17 @@ def run_demo(plan: DemoPlan) -> dict:
     plan.out.mkdir(parents=True, exist_ok=True)
     for stale in ("guardian.tlog", "decisions.jsonl"):
         (plan.out / stale).unlink(missing_ok=True)
-    guardian_port, operator_port = free_udp_ports(2)
     processes = Processes()
     sim_log = open(plan.out / "sim.log", "w")
     daemon_log = open(plan.out / "guardian.log", "w")
     try:
         sim = processes.start(
-            ["sim", "--listen", f"udpin:127.0.0.1:{guardian_port}", "--listen", f"udpin:127.0.0.1:{operator_port}",
+            ["sim", "--listen", "udpin:127.0.0.1:0", "--listen", "udpin:127.0.0.1:0",  # the guardian's, the operator's
              "--seed", str(plan.seed), "--set", str(plan.set_index), "--mode", plan.mode, "--speed", str(plan.speed),
              "--config", str(plan.world_file), "--once", "--linger", str(SIM_LINGER_S)],
-            stdout=subprocess.PIPE, stderr=sim_log, text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
+        guardian_port, operator_port = [int(e.rsplit(":", 1)[1]) for e in sim_endpoints(sim, _logger(sim_log))]
         outcome_line: queue.Queue[str] = queue.Queue()
         threading.Thread(target=lambda: [outcome_line.put(line) for line in sim.stdout], daemon=True).start()
         run_args = ["run", "--connect", f"udpout:127.0.0.1:{guardian_port}", "--config", str(plan.preset),

@@ -43,6 +43,10 @@ ROLE_REFUSALS = (CLAIMS_OWN_SYSTEM, NOT_A_THREAT_SOURCE)
 #: Refusals said in notices; damage (garbage, bad frames, unknown ids) is only counted: a radio makes it.
 #: A full stream table is said once, by the table itself.
 NOTICED = (frozenset(sig.REFUSALS) - {sig.STREAM_TABLE_FULL}) | frozenset(ROLE_REFUSALS)
+#: The service's counter each refusal adds to (guardian check and the stop record show them).
+SERVICE_COUNTER = {BAD_FRAME: "bad_data", UNKNOWN_MSG_ID: "unknown_message_id",
+                   **{cause: "unsigned_or_badly_signed" for cause in sig.REFUSALS},
+                   **{cause: "refused_by_link_role" for cause in ROLE_REFUSALS}}
 #: What a threat source sends: the reports, a drone's own position, and heartbeats (receivers send them).
 THREAT_LINK_MESSAGE_IDS = frozenset(
     getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in THREAT_SOURCES | {"GLOBAL_POSITION_INT", "HEARTBEAT"})
@@ -74,7 +78,8 @@ class LinkReader:
         self.received = 0
         self._parser = decoder()
         self._pending_notices: list[str] = []
-        self._counted: Counter[str] = Counter()  # take_counts' totals when it was last asked
+        self._unreported: Counter[str] = Counter()  # for take_counts
+        self._garbage_reported = 0
 
     def _threat_link_screen(self, msg_id: int, system: int, component: int) -> str | None:
         if system == self.own_system:
@@ -85,55 +90,53 @@ class LinkReader:
 
     def read(self, data: bytes, now: float, whole: bool = False) -> list[tuple[bytes, object | None]]:
         taken: list[tuple[bytes, object | None]] = []
-        refusals: Counter[str] = Counter()
+        refusals: Counter[str] | None = None  # made only when something is refused: the common case is cheap
+        decode_ids, parser = self.decode_ids, self._parser
         for item in self.framer.receive(data, whole):
-            if isinstance(item, LinkError):
-                # A garbage run counts its bytes (the framer's garbage_bytes); everything else counts once.
-                refusals[item.kind] += 1
+            if type(item) is LinkError:
+                refusals = refusals if refusals is not None else Counter()
+                refusals[item.kind] += 1  # a garbage run once (its bytes are the framer's garbage_bytes)
                 continue
             message = None
-            if self.decode_ids is None or item.msg_id in self.decode_ids:
-                message = decode(item, self._parser)
-                if isinstance(message, LinkError):
+            if decode_ids is None or item.msg_id in decode_ids:
+                message = decode(item, parser)
+                if type(message) is LinkError:
+                    refusals = refusals if refusals is not None else Counter()
                     refusals[message.kind] += 1
                     continue
-            self.received += 1
             taken.append((item.packet, message))
-        notices = self._pending_notices
+        self.received += len(taken)
+        self._unreported["received"] += len(taken)
+        if refusals:
+            self._refused(refusals, now)
+        self._pending_notices.extend(self.notices.due(now))
+        return taken
+
+    def _refused(self, refusals: Counter[str], now: float) -> None:
         for cause, n in refusals.items():
             self.refused[cause] += n
+            if cause in SERVICE_COUNTER:
+                self._unreported[SERVICE_COUNTER[cause]] += n
             if cause in NOTICED:
                 notice = self.notices.count(f"{self.name} link refused {cause}", now, n)
                 if notice is not None:
-                    notices.append(notice)
-        notices.extend(self.notices.due(now))
+                    self._pending_notices.append(notice)
         table_full = self.signing.take_table_full_notice() if self.signing is not None else None
         if table_full is not None:
-            notices.append(table_full)
-        return taken
+            self._pending_notices.append(table_full)
 
     def take_notices(self) -> list[str]:
         notices, self._pending_notices = self._pending_notices, []
         return notices
 
-    def totals(self) -> Counter[str]:
-        """The link's counts under the service's counter names."""
-        refused = self.refused
-        return Counter({
-            "received": self.received,
-            "garbage_bytes": self.framer.garbage_bytes,
-            "bad_data": refused[BAD_FRAME],
-            "unknown_message_id": refused[UNKNOWN_MSG_ID],
-            "unsigned_or_badly_signed": sum(refused[cause] for cause in sig.REFUSALS),
-            "refused_by_link_role": sum(refused[cause] for cause in ROLE_REFUSALS),
-        })
-
     def take_counts(self) -> Counter[str]:
-        """What ``totals`` gained since the last call (to add to a running Counter)."""
-        totals = self.totals()
-        gained = totals - self._counted
-        self._counted = totals
-        return gained
+        """The service's counters this link added to since the last call (received, bad_data, garbage_bytes...)."""
+        counts, self._unreported = self._unreported, Counter()
+        garbage = self.framer.garbage_bytes
+        if garbage != self._garbage_reported:
+            counts["garbage_bytes"] += garbage - self._garbage_reported
+            self._garbage_reported = garbage
+        return counts
 
 
 def open_links(daemon: DaemonConfig, local_timestamp: int = 0,

@@ -27,6 +27,7 @@ class NoticeLimiter:
         self.interval_s = interval_s
         self.totals: Counter[str] = Counter()
         self._causes: dict[str, _Cause] = {}
+        self._unsaid: set[str] = set()  # causes counted since they were last said
 
     def count(self, cause: str, now: float, n: int = 1) -> str | None:
         """Count ``n`` occurrences of ``cause``; the notice to give now, if one is due."""
@@ -38,16 +39,18 @@ class NoticeLimiter:
             self._causes[cause] = _Cause(now)
             return f"{cause}: {n}"
         state.unsaid += n
+        self._unsaid.add(cause)
         return self._say(cause, state, now)
 
     def due(self, now: float) -> list[str]:
         """Notices for causes counted but not said, whose interval has passed."""
+        if not self._unsaid:
+            return []  # the common case, asked at every packet
         notices = []
-        for cause, state in self._causes.items():
-            if state.unsaid:
-                notice = self._say(cause, state, now)
-                if notice is not None:
-                    notices.append(notice)
+        for cause in sorted(self._unsaid):
+            notice = self._say(cause, self._causes[cause], now)
+            if notice is not None:
+                notices.append(notice)
         return notices
 
     def _say(self, cause: str, state: _Cause, now: float) -> str | None:
@@ -56,4 +59,5 @@ class NoticeLimiter:
             return None
         notice = f"{cause}: {state.unsaid} more in {max(elapsed, 0.0):.0f} s ({self.totals[cause]} in all)"
         state.said_at, state.unsaid = now, 0
+        self._unsaid.discard(cause)
         return notice

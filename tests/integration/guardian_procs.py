@@ -1,10 +1,16 @@
-"""Start ``guardian run`` as a process for a test, and always stop it (SIGTERM, then SIGKILL)."""
+"""Start ``guardian run`` as a process for a test, and always stop it (SIGTERM, then SIGKILL).
+
+Its log (stderr) is read as it comes: ``link_endpoint`` finds there the port a
+link asked for as port 0 really got, so no test probes for a free port.
+"""
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,6 +27,9 @@ def running_daemon(connect: str, log_dir: Path, *args: str):
         cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
+    proc.log_lines = []  # stderr, line by line, as it comes
+    reader = threading.Thread(target=lambda: proc.log_lines.extend(iter(proc.stderr.readline, "")), daemon=True)
+    reader.start()
     try:
         yield proc
     finally:
@@ -31,7 +40,22 @@ def running_daemon(connect: str, log_dir: Path, *args: str):
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        reader.join(5)
         proc.stderr.close()
+
+
+def link_endpoint(proc: subprocess.Popen, role: str, timeout: float = 15.0) -> str:
+    """The endpoint the daemon's ``role`` link is on, as it logged it (a listener's real port)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in list(proc.log_lines):
+            match = re.search(rf"guardian {role} link on (\S+)", line)
+            if match:
+                return match.group(1)
+        if proc.poll() is not None:
+            raise AssertionError(f"guardian exited with {proc.returncode}: {''.join(proc.log_lines)}")
+        time.sleep(0.05)
+    raise AssertionError(f"guardian logged no {role} link within {timeout} s: {''.join(proc.log_lines)}")
 
 
 def wait_for_records(log_dir: Path, predicate, timeout: float, proc: subprocess.Popen | None = None) -> list[dict]:
@@ -43,7 +67,8 @@ def wait_for_records(log_dir: Path, predicate, timeout: float, proc: subprocess.
         if predicate(records):
             return records
         if proc is not None and proc.poll() is not None:
-            raise AssertionError(f"guardian exited with {proc.returncode}: {proc.stderr.read()}")
+            time.sleep(0.2)  # the rest of its log
+            raise AssertionError(f"guardian exited with {proc.returncode}: {''.join(getattr(proc, 'log_lines', []))}")
         if time.monotonic() > deadline:
             kinds = sorted({r.get("kind") for r in records})
             raise AssertionError(f"condition not met within {timeout} s; record kinds so far: {kinds}")

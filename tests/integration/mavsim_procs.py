@@ -8,17 +8,15 @@ ports; the sim prints the ports it got on stderr and then ``ready``.
 from __future__ import annotations
 
 import os
-import queue
-import re
 import subprocess
 import sys
-import threading
-import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
+
+from guardian.demo import DemoError, sim_endpoints  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 START_TIMEOUT_S = 15.0
@@ -49,31 +47,12 @@ def running_sim(*args: str, start_timeout: float = START_TIMEOUT_S):
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    lines: queue.Queue[str | None] = queue.Queue()
     sim = SimProcess(proc, [])
-
-    def pump() -> None:
-        for line in proc.stderr:
-            sim.stderr_lines.append(line)
-            lines.put(line)
-        lines.put(None)
-
-    reader = threading.Thread(target=pump, daemon=True)
-    reader.start()
     try:
-        deadline = time.monotonic() + start_timeout
-        while True:
-            try:
-                line = lines.get(timeout=max(0.01, deadline - time.monotonic()))
-            except queue.Empty:
-                raise AssertionError(f"sim did not start in {start_timeout} s: {''.join(sim.stderr_lines)}") from None
-            if line is None:
-                raise AssertionError(f"sim exited early: {''.join(sim.stderr_lines)}")
-            match = re.search(r"listening (\S+)", line)
-            if match:
-                sim.endpoints.append(match.group(1))
-            if "guardian sim: ready" in line:
-                break
+        try:
+            sim.endpoints = sim_endpoints(proc, sim.stderr_lines.append, start_timeout)
+        except DemoError as error:
+            raise AssertionError(f"{error}: {''.join(sim.stderr_lines)}") from None
         yield sim
     finally:
         if proc.poll() is None:
@@ -89,7 +68,6 @@ def running_sim(*args: str, start_timeout: float = START_TIMEOUT_S):
                     stream.close()
                 except OSError:
                     pass
-        reader.join(timeout=2)
 
 
 def write_scenario(path: Path, drone=(150.0, 150.0), goal=(4.0, 3.0), refuge=(-5.0, 2.0)) -> Path:

@@ -16,7 +16,7 @@ from guardian.logs.decisions import read_decisions  # noqa: E402
 from guardian.logs.tlog import TlogReader  # noqa: E402
 from guardian.replay import before_stop, behaviour_changes, commands_of, replay  # noqa: E402
 
-from guardian_procs import REPO, kinds, running_daemon, wait_for_records  # noqa: E402
+from guardian_procs import REPO, kinds, link_endpoint, running_daemon, wait_for_records  # noqa: E402
 from mavsim_procs import running_sim  # noqa: E402
 
 PRESET = str(REPO / "config" / "paper-2017.toml")
@@ -137,17 +137,14 @@ def test_signed_link_and_an_unsigned_spoof_from_a_third_process(tmp_path):
 
 
 def test_threats_from_a_second_link(tmp_path):
-    import socket
-
     from guardian.mavlink.units import Geodetic, degE7_from_deg, geodetic_from_ned, mm_from_m
 
     home = Geodetic(-35.363261, 149.165230, 584.0)  # the sim's default home (ArduPilot SITL's)
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        threat_port = probe.getsockname()[1]
     with running_sim("--listen", "udpin:127.0.0.1:0", "--no-drone-position", "--set", "0") as sim:
         with running_daemon(f"udpout:127.0.0.1:{sim.port('udpin')}", tmp_path,
-                            "--threats", f"udpin:127.0.0.1:{threat_port}") as daemon:
+                            "--threats", "udpin:127.0.0.1:0") as daemon:
+            threat_port = int(link_endpoint(daemon, "threats").rsplit(":", 1)[1])  # the port it got
+            assert threat_port != 0
             wait_for_records(tmp_path, loaded, 20, daemon)
             radar = mavutil.mavlink_connection(f"udpout:127.0.0.1:{threat_port}", source_system=9)
             place = geodetic_from_ned(6.0, -2.0, -3.0, home)
