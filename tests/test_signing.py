@@ -96,7 +96,8 @@ def test_forged_streams_never_reach_the_table_and_genuine_ones_stop_at_the_cap_s
     state = SigningState(KEY, max_streams=64)
     framer = Framer(state)
     for k in range(100_000):
-        framer.receive(sign(template, k % 255 + 1, k // 255 % 255 + 1, k // 65025, MAX_TIMESTAMP, WRONG_KEY), whole=True)
+        forged = sign(template, k % 255 + 1, k // 255 % 255 + 1, k // 65025, MAX_TIMESTAMP, WRONG_KEY)
+        framer.receive(forged, whole=True)
     assert state.refused[BAD_SIGNATURE] == 100_000 and state.streams == {}
     tracemalloc.start()
     try:

@@ -176,11 +176,12 @@ class Daemon:
         for link in self.links.values():
             link.close()
         if self.decisions is not None:
-            self.decisions.write({"kind": "stopped", "link_t": self._now(), "commands": self.service.command_summary(),
-                                  "counters": dict(self.service.counters), "rejected": dict(self.service.decoder.rejected)
-                                  | dict(self.service.core.rejected),
+            service = self.service
+            self.decisions.write({"kind": "stopped", "link_t": self._now(), "commands": service.command_summary(),
+                                  "counters": dict(service.counters),
+                                  "rejected": dict(service.decoder.rejected) | dict(service.core.rejected),
                                   "links_refused": {role: dict(reader.refused)
-                                                    for role, reader in self.service.links.items() if reader.refused}})
+                                                    for role, reader in service.links.items() if reader.refused}})
             self.decisions.close()
         if self.tlog is not None:
             self.tlog.close()

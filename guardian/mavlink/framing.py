@@ -210,7 +210,8 @@ class Framer:
             start = match.start() if match is not None else end - (0 if whole else _magic_tail(buffer, pos, end))
             if start > pos:
                 self.garbage_bytes += start - pos
-                run += start - max(pos, min(start, shadow))
+                if start > shadow:
+                    run += start - (pos if pos > shadow else shadow)
                 pos = start
             if match is None:
                 break
@@ -218,17 +219,24 @@ class Framer:
             item, size = candidate(buffer, start, end, whole)
             if item is _NEED_MORE:
                 break
-            if run:
-                out.append(LinkError(GARBAGE, run))
-                run = 0
-            out.append(item)
             if size:  # a whole packet, taken or refused
+                if run:
+                    out.append(LinkError(GARBAGE, run))
+                    run = 0
+                out.append(item)
                 pos = start + size
-            else:  # not a packet: resynchronise one byte on, inside what it claimed
-                if start + item.size > shadow:
-                    shadow = start + item.size
-                self.garbage_bytes += 1
-                pos = start + 1
+                continue
+            # Not a packet: resynchronise one byte on, inside what it claimed. One failing inside the claim of
+            # another already reported is the same damage, not reported again (nor paid for downstream).
+            if start >= shadow:
+                if run:
+                    out.append(LinkError(GARBAGE, run))
+                    run = 0
+                out.append(item)
+            if start + item.size > shadow:
+                shadow = start + item.size
+            self.garbage_bytes += 1
+            pos = start + 1
         if run:
             out.append(LinkError(GARBAGE, run))
         del buffer[:pos]
@@ -252,11 +260,12 @@ class Framer:
             msg_id, system, component, signed = buffer[start + 5], buffer[start + 3], buffer[start + 4], False
         total = header_len + length + 2 + (SIGNATURE_BLOCK_LEN if signed else 0)
         max_payload = MAX_PAYLOAD.get(msg_id)
+        claimed = total if total < available else available
         if max_payload is None:
             # No CRC_EXTRA to check it against: most likely garbage, and its length may not be believed.
-            return LinkError(UNKNOWN_MSG_ID, min(total, available), msg_id, system=system), 0
+            return LinkError(UNKNOWN_MSG_ID, claimed, msg_id, system=system), 0
         if length > max_payload:
-            return LinkError(BAD_FRAME, min(total, available), msg_id, "length beyond the message's"), 0
+            return LinkError(BAD_FRAME, claimed, msg_id, "length beyond the message's"), 0
         if available < total:
             if not whole:
                 return _NEED_MORE, 0

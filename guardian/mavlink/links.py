@@ -149,6 +149,7 @@ def open_links(daemon: DaemonConfig, local_timestamp: int = 0,
                                  unsigned_allowed=frozenset() if signing.require_signed_telemetry else None)
         state.pin_link_id(link.system_id, link.autopilot_component, signing.autopilot_link_id)
     notices = NoticeLimiter(link.refusal_notice_period_s)
-    readers = {role.value: LinkReader(role.value, role, link.system_id, state, decode_ids, notices) for role in LinkRole}
+    readers = {role.value: LinkReader(role.value, role, link.system_id, state, decode_ids, notices)
+               for role in LinkRole}
     return state, readers
 
