@@ -12,7 +12,7 @@ import pytest
 from mavsim_procs import REPO, running_sim, write_scenario
 
 from sim.campaign import load_campaign, run_encounter
-from sim.link import Codec, LinkError, mavlink, signing_key
+from sim.link import Codec, LinkError, mavlink, signing_key, signing_timestamp
 
 M = mavlink
 
@@ -27,7 +27,7 @@ class UdpClient:
         if key is not None:
             self.encoder.signing.secret_key = key
             self.encoder.signing.sign_outgoing = True
-            self.encoder.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+            self.encoder.signing.timestamp = signing_timestamp(time.time())
         self.reader = Codec(key, initial_timestamp=0)
         self.peer = None
 
