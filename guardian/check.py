@@ -84,7 +84,7 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         "mission": None if core.goal is None else {"goal_north_east_m": [round(v, 1) for v in core.goal]},
         "refuges": len(core.refuges),
         "threats": threats,
-        "signing": "signed" if config.signing.key is not None else "off",
+        "signing": signing_summary(service),
         "rejected": rejected,
     }
 
@@ -117,3 +117,15 @@ def format_readiness(report: dict) -> str:
 
 
 __all__ = ["format_readiness", "readiness"]
+
+
+def signing_summary(service) -> str:
+    """Whether the link is signed and, if so, what the signing state holds: the autopilot's link id, the streams."""
+    state = service.signing
+    if state is None:
+        return "off"
+    link = service.config.daemon.link
+    pinned = state.pinned_link_id(link.system_id, link.autopilot_component)
+    autopilot = "autopilot not heard signed yet" if pinned is None else f"autopilot signs on link id {pinned}"
+    required = "" if service.config.daemon.signing.require_signed_telemetry else ", unsigned accepted"
+    return f"signed ({autopilot}; {len(state.streams)} of {state.max_streams} streams{required})"

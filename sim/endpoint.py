@@ -20,7 +20,7 @@ import numpy as np
 
 from sim.autopilot import RoverAutopilot
 from sim.faults import FaultConfig, LinkFaults
-from sim.link import Codec, EndpointSpec, Out, SigningState, signing_timestamp
+from sim.link import UNSIGNED_ALLOWED_MSG_IDS, Codec, EndpointSpec, Out, SigningState, signing_timestamp
 
 MAX_TCP_BACKLOG = 1 << 20  # bytes queued for a TCP client that does not read; beyond it, drop
 GRACE_S = 0.2  # default wall time after --once's outcome, to let the last messages leave
@@ -80,7 +80,9 @@ class SimEndpoint:
         self.log = log
         self.stats = EndpointStats()
         # One signing state for every channel, so a packet replayed from one client onto another is a replay.
-        self.signing = SigningState(key, signing_timestamp(time.time())) if key else None
+        self.signing = None
+        if key is not None:
+            self.signing = SigningState(key, signing_timestamp(time.time()), unsigned_allowed=UNSIGNED_ALLOWED_MSG_IDS)
         self.listening: list[str] = []
         self._channels: dict[int, _Channel] = {}
         self._next_id = 0

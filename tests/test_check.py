@@ -54,3 +54,18 @@ def test_silence_is_not_ready_and_says_what_is_missing():
     ]
     text = format_readiness(report)
     assert "ready:     no (after 2 s)" in text and "  - no HOME_POSITION" in text
+
+
+def test_check_says_what_the_signed_link_holds_and_what_each_link_refused():
+    from .signing_helpers import KEY, T0, heartbeat, poison, signed
+
+    config = GuardianConfig.model_validate({"daemon": {"signing": {"key_hex": KEY.hex(),
+                                                                   "require_signed_telemetry": True}}})
+    service = GuardianService(config, np.random.default_rng(0), signing_timestamp=T0)
+    assert readiness(service, 1.0)["signing"] == "signed (autopilot not heard signed yet; 0 of 64 streams)"
+    service.receive(signed(heartbeat(), timestamp=T0 + 1), 0.5)
+    service.receive(poison(), 0.6)
+    report = readiness(service, 1.0)
+    assert report["signing"] == "signed (autopilot signs on link id 0; 1 of 64 streams)"
+    assert report["rejected"]["autopilot_link_bad_signature"] == 1
+    assert report["rejected"]["unsigned_or_badly_signed"] == 1

@@ -167,3 +167,26 @@ def test_parse_endpoint_refuses(text):
 def test_tcp_connects_in_pymavlink_so_the_simulator_says_to_listen_with_tcpin():
     with pytest.raises(ValueError, match=r"cannot use tcp:, which connects.*use tcpin:HOST:PORT"):
         parse_endpoint("tcp:0.0.0.0:5760")
+
+
+def test_the_simulators_channels_share_one_signing_state_that_lets_radio_status_through():
+    from sim.endpoint import SimEndpoint
+
+    from .mavsim_support import autopilot
+
+    endpoint = SimEndpoint(autopilot(), [], key=KEY)
+    first, second = Codec(KEY, signing=endpoint.signing), Codec(KEY, signing=endpoint.signing)
+    radio = mavlink.MAVLink_radio_status_message(100, 90, 50, 0, 0, 0, 0)
+    (msg,) = first.decode(frame(gcs(None), radio), whole=True)
+    assert msg.get_type() == "RADIO_STATUS"
+    import time
+
+    from sim.link import signing_timestamp
+
+    stale = frame(gcs(KEY), set_mode())  # a stream begun at timestamp 5,000,000: years behind the sim's clock
+    assert first.decode(stale, whole=True)[0].kind == "stale_new_stream"
+    ground = gcs(KEY)
+    ground.signing.timestamp = signing_timestamp(time.time())
+    command = frame(ground, set_mode())
+    assert first.decode(command, whole=True)[0].get_type() == "COMMAND_LONG"
+    assert second.decode(command, whole=True)[0].kind == "replay"  # heard on one channel, replayed on another
