@@ -127,7 +127,10 @@ class GuardianService:
             packets.append(packet)
             if message is not None:
                 self.handle_message(message, now)
-        self.counters.update(reader.take_counts())
+        self.counters["received"] += len(packets)
+        counts = reader.take_counts()
+        if counts:
+            self.counters.update(counts)
         for text in reader.take_notices():
             self._notice(text, now, "warning")
         if self.signing is not None:

@@ -52,6 +52,9 @@ THREAT_LINK_MESSAGE_IDS = frozenset(
     getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in THREAT_SOURCES | {"GLOBAL_POSITION_INT", "HEARTBEAT"})
 
 
+_NOTHING: Counter[str] = Counter()
+
+
 class LinkRole(str, Enum):
     AUTOPILOT = "autopilot"
     THREATS = "threats"
@@ -106,7 +109,6 @@ class LinkReader:
                     continue
             taken.append((item.packet, message))
         self.received += len(taken)
-        self._unreported["received"] += len(taken)
         if refusals:
             self._refused(refusals, now)
         self._pending_notices.extend(self.notices.due(now))
@@ -130,9 +132,12 @@ class LinkReader:
         return notices
 
     def take_counts(self) -> Counter[str]:
-        """The service's counters this link added to since the last call (received, bad_data, garbage_bytes...)."""
-        counts, self._unreported = self._unreported, Counter()
+        """What this link added to the service's refusal counters (bad_data, garbage_bytes...) since the last call.
+        Packets taken are not in it: the caller counts what ``read`` returned."""
         garbage = self.framer.garbage_bytes
+        if not self._unreported and garbage == self._garbage_reported:
+            return _NOTHING  # the common case, once a packet: no Counter made
+        counts, self._unreported = self._unreported, Counter()
         if garbage != self._garbage_reported:
             counts["garbage_bytes"] += garbage - self._garbage_reported
             self._garbage_reported = garbage
