@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig, SigningConfig
 from guardian.daemon.runner import Daemon
-from guardian.daemon.transport import PeerChoice
+from guardian.daemon.transport import MemoryLink, PeerChoice
 from guardian.mavlink.framing import Frame, Framer
 from guardian.service import GuardianService
 
@@ -152,3 +152,28 @@ def drain(sock) -> list[bytes]:
             out.append(sock.recv(65536))
         except BlockingIOError:
             return out
+
+
+def test_the_daemon_in_memory_reads_each_link_by_its_role_and_answers_on_the_autopilots():
+    autopilot_link, threats_link = MemoryLink("autopilot"), MemoryLink("threats")
+    daemon = Daemon(GuardianConfig(), autopilot_link, threats_link)
+    autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    async def scenario():
+        running = asyncio.create_task(daemon.run())
+        try:
+            while threats_link.on_bytes is None:
+                await asyncio.sleep(0.01)
+            threats_link.deliver(bytes(heartbeat(mode=0).pack(autopilot)))  # claims the autopilot: refused
+            assert daemon.service.autopilot_status is None and autopilot_link.autopilot_heard == 0
+            autopilot_link.deliver(bytes(heartbeat(mode=10).pack(autopilot)))
+            await asyncio.sleep(0.2)
+        finally:
+            daemon.stopping.set()
+        return await asyncio.wait_for(running, 5)
+
+    assert asyncio.run(scenario()) == 0
+    assert daemon.service.autopilot_status.mode == 10 and autopilot_link.autopilot_heard == 1
+    assert threats_link.sent == [] and autopilot_link.sent  # guardian speaks on the autopilot's link only
+    assert daemon.service.links["threats"].refused == {"claims_own_system": 1}
+    assert autopilot_link.closed and threats_link.closed
