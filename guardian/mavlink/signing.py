@@ -139,7 +139,8 @@ class SigningState:
         pin = self._pins.get((system, component))
         if pin is not None and pin.fixed and link_id != pin.link_id:
             return self._refuse(WRONG_LINK_ID)  # decided on fields in the clear: nothing is stored
-        # "Accepting Signed Packets": the signature is compared before anything the packet says is used or kept.
+        # The signature is compared before anything the packet says is believed or kept: of the checks
+        # "Accepting Signed Packets" lists, it is the one a packet without the key cannot pass.
         if not hmac.compare_digest(signature(self.key, packet), packet[-SIGNATURE_LEN:]):
             return self._refuse(BAD_SIGNATURE)
         if pin is not None and pin.link_id is not None and link_id != pin.link_id and timestamp <= pin.newest:
