@@ -32,7 +32,8 @@ from sim.metrics import tables  # noqa: E402
 
 SUITE = ROOT / "config/campaigns/efficacy"
 WORLDS = ("paper", "fast", "faster", "intercept", "ambush", "pair", "noisy")
-HELD_OUT_SEED = 20261219  # no preset or parameter was tuned on it, nor was anything run on it before the report
+HELD_OUT_SEED = 20261220  # no preset or parameter was tuned on it, nor was anything run on it before the report
+# (20261217, 20261218 and 20261219 each measured an earlier version of the preset once)
 
 
 def with_evade_speed(campaign: Campaign, speed: float) -> Campaign:
