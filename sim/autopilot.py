@@ -89,12 +89,16 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 2.0,
+    # Sent only while the mode has a destination (GUIDED with a target, AUTO, RTL), as Rover's
+    # GCS_MAVLINK_Rover::send_position_target_global_int; in the extended-status stream, like SYS_STATUS.
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: 2.0,
     mavlink.MAVLINK_MSG_ID_VFR_HUD: 0.0,
 }
 #: REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) -> the messages ArduPilot puts in them.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (
-        mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT),
+        mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT,
+        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT),
     mavlink.MAV_DATA_STREAM_POSITION: (
         mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     mavlink.MAV_DATA_STREAM_EXTRA1: (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
@@ -169,6 +173,7 @@ class _Stream:
 class _Guided:
     submode: str = "stop"  # stop | wp | heading
     target: tuple[float, float] | None = None
+    target_degE7: tuple[int, int] | None = None  # the target as sent, when sent as lat/lon (Rover keeps the Location)
     heading: float = 0.0
     speed: float = 0.0
     updated: float = 0.0
@@ -722,15 +727,16 @@ class RoverAutopilot:
 
     # ================================================================ GUIDED targets
 
-    def _guided_wp(self, target: tuple[float, float]) -> None:
-        self._guided = _Guided("wp", target, updated=self.now)
+    def _guided_wp(self, target: tuple[float, float], target_degE7: tuple[int, int] | None = None) -> None:
+        self._guided = _Guided("wp", target, target_degE7, updated=self.now)
 
-    def _guided_target(self, kind: str, position: tuple[float, float] | None, vn: float, ve: float) -> None:
+    def _guided_target(self, kind: str, position: tuple[float, float] | None, vn: float, ve: float,
+                       position_degE7: tuple[int, int] | None = None) -> None:
         if kind == "position" and position is not None:
-            self._guided_wp(position)
+            self._guided_wp(position, position_degE7)
         elif kind == "velocity":
             speed = min(math.hypot(vn, ve), self.default_speed())
-            self._guided = _Guided("heading", None, math.atan2(ve, vn), speed, self.now)
+            self._guided = _Guided("heading", None, heading=math.atan2(ve, vn), speed=speed, updated=self.now)
         else:  # yaw / yaw-rate / velocity+yaw(-rate): turning on the spot or in arcs is beyond the kinematic model
             self.counters.ignored_target += 1
 
@@ -759,7 +765,7 @@ class RoverAutopilot:
         if not (math.isfinite(msg.vx) and math.isfinite(msg.vy)):
             self.counters.bad_fields += 1
             return []
-        self._guided_target(kind, position, msg.vx, msg.vy)
+        self._guided_target(kind, position, msg.vx, msg.vy, (msg.lat_int, msg.lon_int))
         return []
 
     def _on_position_target_local(self, msg, channel) -> list[Out]:
@@ -857,6 +863,7 @@ class RoverAutopilot:
             mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps_raw,
             mavlink.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
             mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
+            mavlink.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: self._position_target,
             mavlink.MAVLINK_MSG_ID_VFR_HUD: self._vfr_hud,
         }
         self._builders = builders | {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version}
@@ -913,7 +920,8 @@ class RoverAutopilot:
         build = self._builders.get(int(msg_id))
         if build is None:
             return mavlink.MAV_RESULT_FAILED, []
-        return mavlink.MAV_RESULT_ACCEPTED, [Out(build(), (self.sysid, self.compid), channel)]
+        message = build()  # None: nothing to report now (POSITION_TARGET_GLOBAL_INT with no destination)
+        return mavlink.MAV_RESULT_ACCEPTED, [] if message is None else [Out(message, (self.sysid, self.compid), channel)]
 
     def _on_request_data_stream(self, msg, channel) -> list[Out]:
         groups = list(DATA_STREAMS) if msg.req_stream_id == mavlink.MAV_DATA_STREAM_ALL else [msg.req_stream_id]
@@ -997,6 +1005,30 @@ class RoverAutopilot:
         state = self._run.state if self.mission_present() else mavlink.MISSION_STATE_NO_MISSION
         return mavlink.MAVLink_mission_current_message(
             self._run.seq, len(items), state, 1 if self.mode == RoverMode.AUTO else 0)
+
+    def _desired_location(self) -> tuple[int, int] | None:
+        """Mode::get_desired_location: where the mode is driving to (degE7), or None (HOLD, MANUAL, no target)."""
+        if self.mode == RoverMode.GUIDED and self._guided.submode == "wp" and self._guided.target is not None:
+            if self._guided.target_degE7 is not None:
+                return self._guided.target_degE7
+            local = self._guided.target
+        elif self.mode == RoverMode.AUTO and self._run.target is not None:
+            local = self._run.target
+        elif self.mode == RoverMode.RTL:
+            local = (0.0, 0.0)
+        else:
+            return None
+        place = geodetic_from_ned(local[0], local[1], 0.0, self.home)
+        return degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
+
+    def _position_target(self):
+        target = self._desired_location()
+        if target is None:
+            return None
+        # Rover's type mask: position only (velocity, acceleration, yaw and yaw rate ignored, top bits set).
+        mask = ardupilot.POSITION_ONLY | 0xF000
+        return mavlink.MAVLink_position_target_global_int_message(
+            self._ms(), mavlink.MAV_FRAME_GLOBAL, mask, target[0], target[1], self.home.alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def _vfr_hud(self):
         rover = self.rover

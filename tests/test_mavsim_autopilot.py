@@ -290,6 +290,20 @@ def test_velocity_only_drives_and_times_out(gcs):
     assert gcs.ap.rover.speed == 0
 
 
+def test_guided_reports_its_destination_in_position_target_global_int(gcs):
+    # GCS_MAVLINK_Rover::send_position_target_global_int: only while the mode has a destination.
+    armed_in_guided(gcs)
+    assert from_system(gcs.advance(1.0), 1, "POSITION_TARGET_GLOBAL_INT") == []  # GUIDED, stopped: nothing
+    lat, lon = lat_lon_of(gcs.ap, 5, 5)
+    guided_to(gcs, 5, 5)
+    feedback = from_system(gcs.advance(1.0), 1, "POSITION_TARGET_GLOBAL_INT")
+    assert len(feedback) == 2  # the extended-status stream's 2 Hz
+    assert {(m.lat_int, m.lon_int) for m in feedback} == {(lat, lon)}  # the Location as sent, to the degE7
+    assert feedback[0].type_mask == ardupilot.POSITION_ONLY | 0xF000
+    assert gcs.set_mode(RoverMode.HOLD) == ACCEPTED
+    assert from_system(gcs.advance(1.0), 1, "POSITION_TARGET_GLOBAL_INT") == []
+
+
 def test_unsupported_frame_and_bad_latitude_are_ignored(gcs):
     armed_in_guided(gcs)
     guided_to(gcs, 5, 5, frame=M.MAV_FRAME_LOCAL_NED)
