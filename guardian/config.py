@@ -357,6 +357,13 @@ class CommandConfig(Frozen):
     on_failure: Literal["hold", "report"] = "hold"  # a refused or unanswered mode change
     # Decide, log and report (STATUSTEXT, COLLISION) but never command the autopilot: a first run beside a rover.
     advisory: bool = False
+    # A GUIDED target not echoed in the autopilot's POSITION_TARGET_GLOBAL_INT this long is sent again
+    # (ArduPilot streams it in SRn_EXT_STAT while a mode has a destination); after ack_attempts sends
+    # the behaviour is reported and sent afresh.
+    target_confirm_s: float = Field(1.0, gt=0)
+    # A mode change the autopilot acknowledged (or refused) is checked against its HEARTBEATs for this
+    # long: acknowledged but never shown is retried, refused but shown is taken as done.
+    mode_evidence_s: float = Field(2.5, gt=0)
 
 
 class StreamsConfig(Frozen):
@@ -383,8 +390,31 @@ class SigningConfig(Frozen):
         return bytes.fromhex(self.key_hex) if self.key_hex else None
 
 
+class BeliefsConfig(Frozen):
+    """How much evidence changes what guardian believes about its autopilot (guardian/beliefs/).
+
+    No single frame changes a belief: each change needs the evidence below, and every refusal is
+    counted by reason (``guardian check`` lists them).
+    """
+
+    # Home must lie this close to the rover's own position to be believed; the delivery goal and
+    # the refuges this close to home (a forged mission item 5 km away is refused).
+    max_from_home_m: float = Field(1000.0, gt=0)
+    # A mode or arming state guardian did not ask for: believed once every HEARTBEAT this long shows it.
+    mode_confirm_s: float = Field(1.5, gt=0)
+    # Another autopilot type on the autopilot's ids: believed after this long with the first one silent.
+    identity_change_s: float = Field(10.0, gt=0)
+    # A reboot (the autopilot's clock starting again) or a re-anchored clock: this many consistent
+    # own-position stamps over clock_confirm_s, none on the old clock between.
+    reboot_messages: int = Field(5, ge=2, le=100)
+    clock_confirm_s: float = Field(1.0, gt=0)
+    # A battery level further from the last than it could drain: believed after this long.
+    battery_confirm_s: float = Field(5.0, gt=0)
+
+
 class DaemonConfig(Frozen):
     link: LinkConfig = LinkConfig()
+    beliefs: BeliefsConfig = BeliefsConfig()
     commands: CommandConfig = CommandConfig()
     streams: StreamsConfig = StreamsConfig()
     safety: SafetyConfig = SafetyConfig()

@@ -12,24 +12,23 @@ same messages.
 
 from __future__ import annotations
 
-import zlib
 from collections import Counter
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.config import GuardianConfig, LatLon
+from guardian.beliefs.mode import ModeBelief, ModeReading
+from guardian.beliefs.own_position import OwnPositionBelief
+from guardian.beliefs.places import Places
+from guardian.config import GuardianConfig
 from guardian.core import GuardianCore
-from guardian.events import (
-    Behaviour, GoTo, Hold, MissionGoal, OwnState, Refuges, ThreatDetection, ThreatPosition, Tick, Vec2,
-)
+from guardian.events import Behaviour, GoTo, Hold, OwnState, ThreatDetection, ThreatPosition, Tick, Vec2
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
-from guardian.mavlink.commander import CommandingConfig, RoverCommander, unsupported_autopilot
+from guardian.mavlink.collision import collision_reports
+from guardian.mavlink.commander import CommandingConfig, RoverCommander, ack_addressed_to, unsupported_autopilot
 from guardian.mavlink.framing import Framer, crc_ok, header_ids
-from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
 from guardian.mavlink.streams import StreamRequester
-from guardian.mavlink.units import Geodetic, geodetic_from_ned, local_from_degE7, ned_from_geodetic
-from guardian.tracking.prediction import predict_encounter
+from guardian.mavlink.units import Geodetic
 
 SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SEVERITY_WARNING,
             "notice": mavlink.MAV_SEVERITY_NOTICE, "info": mavlink.MAV_SEVERITY_INFO}
@@ -37,21 +36,7 @@ STATUSTEXT_LEN = 50
 HOME_REQUEST_PERIOD_S = 1.0
 #: How often the shell lets time pass (poll); replay steps the log's clock by the same period.
 POLL_PERIOD_S = 0.1
-MAX_REPORTED_S = 3600.0  # COLLISION.time_to_minimum_delta is a float; keep "never" finite for ground stations
-MOVING_RESPONSES = frozenset({Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUGE, Behaviour.AUTOTOMY, Behaviour.EVADE})
 MAX_EXTRAPOLATION_S = 0.5
-WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
-RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
-
-
-def collision_source(threat_id: str) -> tuple[int, int]:
-    """COLLISION's (src, id) for a threat: MAVLink system ids and ICAO addresses as numbers, others hashed."""
-    kind, _, key = threat_id.partition(":")
-    if kind == "adsb":
-        return mavlink.MAV_COLLISION_SRC_ADSB, int(key, 16) if key else 0
-    if kind == "mavlink" and key.isdigit():
-        return mavlink.MAV_COLLISION_SRC_MAVLINK_GPS_GLOBAL_INT, int(key)
-    return mavlink.MAV_COLLISION_SRC_MAVLINK_GPS_GLOBAL_INT, zlib.crc32(threat_id.encode())
 
 
 class GuardianService:
@@ -65,20 +50,32 @@ class GuardianService:
         self.skip_unwanted = not (daemon.signing.key is not None and daemon.signing.require_signed_telemetry)
         if daemon.signing.key is not None:
             self._setup_signing(signing_timestamp)
+        # Every refusal, by reason, from the decoder and its beliefs, the commander and the downloads.
+        self.rejected: Counter[str] = Counter()
+        beliefs = daemon.beliefs
         self.decoder = TelemetryDecoder(
             own_system=link.system_id,
             own_component=link.autopilot_component,
             threat_systems=frozenset(link.threat_systems) if link.threat_systems is not None else None,
             friendly_systems=frozenset(link.friendly_systems),
+            beliefs=beliefs,
+            rejected=self.rejected,
         )
+        self.mode = ModeBelief(beliefs.mode_confirm_s, self.rejected)
+        self.own = OwnPositionBelief(daemon.safety.stale_telemetry_s, self.rejected)
         self.core = GuardianCore(config, rng)
+        commands = daemon.commands
         self.commander = RoverCommander(
-            CommandingConfig(link.system_id, link.autopilot_component, daemon.commands.ack_timeout_s,
-                             daemon.commands.ack_attempts, daemon.commands.on_failure),
-            to_global=self.to_global,
+            CommandingConfig(link.system_id, link.autopilot_component, commands.ack_timeout_s, commands.ack_attempts,
+                             commands.on_failure, commands.target_confirm_s, commands.mode_evidence_s,
+                             beliefs.mode_confirm_s + 1.0),
+            to_global=lambda target: self.places.to_global(target),
+            rejected=self.rejected,
         )
-        self.downloads = {name: MissionDownloader(kind, link.system_id, link.autopilot_component)
-                          for name, kind in MISSION_TYPES.items()}
+        self.places = Places(daemon, self.decoder.places, lambda: self.decoder.autopilot_t,
+                             lambda event: self.core.handle(event, event.t), lambda: (self.core.goal, self.core.refuges),
+                             self.rejected)
+        self.downloads = self.places.downloads
         streams = daemon.streams
         self.streams = StreamRequester(
             {mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: streams.position_hz,
@@ -87,18 +84,15 @@ class GuardianService:
             link.system_id, link.autopilot_component, ack_timeout_s=daemon.commands.ack_timeout_s,
         ) if streams.request else None
         self.mission_total: int | None = None
-        self.rally_after_mission = False
-        self.loaded: dict[str, list] = {}  # downloaded items not yet placed (no home yet)
         self.outgoing: list[bytes] = []
         self.records: list[dict] = []
         self.counters: Counter[str] = Counter()
         self.started_at: float | None = None  # link time of the autopilot's first heartbeat
-        self.last_own_at: float | None = None
-        self.first_own_at: float | None = None
         self.polled_at: float | None = None  # link time of the last poll: the service's present
         self.last_heartbeat_at: float | None = None
         self.degraded: str | None = None
-        self.autopilot_status: AutopilotStatus | None = None  # its last HEARTBEAT (mode, armed, firmware)
+        # What it is, and its mode and arming as believed (guardian/beliefs/mode.py), not one HEARTBEAT's.
+        self.autopilot_status: AutopilotStatus | None = None
         self._disarmed_said = False
         # Why guardian only advises (decides, logs, reports, never commands), or None while it commands.
         self.advisory: str | None = "set in the configuration" if daemon.commands.advisory else None
@@ -162,26 +156,15 @@ class GuardianService:
         return packets
 
     def handle_message(self, message, now: float) -> None:
-        had_home, reboots, moved = self.decoder.home is not None, self.decoder.reboots, self.decoder.home_moved_m
-        items = self.decoder.decode(message)
+        had_home = self.decoder.home is not None
+        items = self.decoder.decode(message, now)
+        self._belief_reports(self.decoder.take_reports(), now)
         if not had_home and self.decoder.home is not None:
-            self._apply_places(now)
-        if self.decoder.reboots != reboots:
-            self.records.append({"kind": "autopilot_rebooted", "link_t": now, "t": self.decoder.autopilot_t})
-            self._notice("autopilot rebooted; reloading mission", now, "warning")
-            self._start_downloads(now)
-            if self.streams is not None:
-                self.streams.restart()
-        if self.decoder.home_moved_m != moved:
-            self.records.append({"kind": "home_moved", "link_t": now, "t": self.decoder.autopilot_t,
-                                 "from_origin_m": round(self.decoder.home_moved_m, 2)})
+            self.places.apply(now)
+            self._flush_places(now)
         for item in items:
             if isinstance(item, OwnState):
-                self.last_own_at = now
-                if self.first_own_at is None:
-                    self.first_own_at = now
-                self.counters["own_states"] += 1
-                self._decide(item, now)
+                self._own_state(item, now)
             elif isinstance(item, (ThreatPosition, ThreatDetection)):
                 self.core.handle(item, item.t)
                 if self.core.own is not None:
@@ -198,9 +181,50 @@ class GuardianService:
                 self._link_message(item, now)
         self._flush_commander(now)
 
+    def _own_state(self, state: OwnState, now: float) -> None:
+        self._decide(state, now)
+        if self.core.own is state:  # the core took it: only then is it telemetry
+            self.own.fire("accepted", now)
+            self.counters["own_states"] += 1
+        else:
+            self.own.fire("refused", now)
+
+    @property
+    def last_own_at(self) -> float | None:
+        return self.own.last_at
+
+    @property
+    def first_own_at(self) -> float | None:
+        return self.own.first_at
+
+    def _belief_reports(self, reports: list[dict], now: float) -> None:
+        """Every change of belief, logged; those that matter said on the link too, and acted on."""
+        t = self.decoder.autopilot_t
+        for report in reports:
+            self.records.append({**report, "link_t": now, "t": t})
+            what = (report["belief"], report["what"])
+            if what == ("clock", "rebooted"):
+                self.records.append({"kind": "autopilot_rebooted", "link_t": now, "t": t})
+                self._notice("autopilot rebooted; reloading mission", now, "warning")
+                self._start_downloads(now)
+                if self.streams is not None:
+                    self.streams.restart()
+            elif what == ("home", "moved"):
+                self.records.append({"kind": "home_moved", "link_t": now, "t": t,
+                                     "from_origin_m": report["from_origin_m"]})
+            elif what == ("identity", "changed"):
+                self._notice(f"autopilot identity changed to {report['new']}", now, "critical")
+                self.autopilot_status = None  # what it is, and its mode, start afresh
+                self.mode = ModeBelief(self.config.daemon.beliefs.mode_confirm_s, self.rejected)
+                if self.advisory is not None and self.advisory.startswith("no command profile"):
+                    self.advisory = None  # the new identity is judged at its first heartbeat
+            elif what == ("battery", "jumped"):
+                self._notice(f"battery {report['old']:.0f} % -> {report['new']:.0f} %, held for long enough",
+                             now, "warning")
+
     def _autopilot_status(self, status: AutopilotStatus, now: float) -> None:
+        """A HEARTBEAT from the autopilot guardian believes in (the identity belief let it through)."""
         self.last_heartbeat_at = now
-        previous, self.autopilot_status = self.autopilot_status, status
         self.counters["autopilot_heartbeats"] += 1
         if self.started_at is None:
             self.started_at = now
@@ -209,15 +233,31 @@ class GuardianService:
                 self._advise(self.advisory, now, "notice")  # as asked: worth a line, not an alarm
         unsupported = unsupported_autopilot(status)
         if unsupported is not None:
+            self.autopilot_status = status
             if self.advisory is None:
                 self.advisory = f"no command profile for {unsupported}"
                 self.counters["unsupported_autopilot"] += 1
                 self._advise(self.advisory, now, "critical")
             return  # its mode numbers mean something else: the commander must not read them
-        if status.armed and previous is not None and not previous.armed:
-            self.core.navigation = None  # armed again: send whatever the current behaviour asks for
-            self._disarmed_said = False
-        self.commander.on_status(status, now)
+        self.mode.expected = self.commander.requested_mode
+        self.mode.heartbeat(ModeReading(status.mode, status.armed), now)
+        self._mode_settled(status, now)
+
+    def _mode_settled(self, status: AutopilotStatus | None, now: float) -> None:
+        """Hand what the mode belief now holds to the commander, if it changed."""
+        self.commander.set_mode_unsettled(self.mode.unsettled, now)
+        believed = self.mode.believed
+        previous = self.autopilot_status
+        if believed is not None and (previous is None or (previous.mode, previous.armed) != (believed.mode,
+                                                                                                believed.armed)):
+            kind = status or previous
+            self.autopilot_status = AutopilotStatus(believed.mode, believed.armed, kind.autopilot, kind.vehicle_type)
+            if believed.armed and previous is not None and not previous.armed:
+                self.core.navigation = None  # armed again: send whatever the current behaviour asks for
+                self._disarmed_said = False
+            self.commander.on_status(self.autopilot_status, now)
+        self._belief_reports(self.mode.take_reports(), now)
+        self.commander.pump(now)
 
     def _advise(self, reason: str, now: float, severity: str) -> None:
         self.records.append({"kind": "advisory", "link_t": now, "t": self.decoder.autopilot_t, "reason": reason})
@@ -231,28 +271,25 @@ class GuardianService:
     def _link_message(self, message, now: float) -> None:
         kind = message.get_type()
         if kind == "COMMAND_ACK":
+            link = self.config.daemon.link
+            if not ack_addressed_to(message, link.system_id, link.component_id):
+                # Cross-talk (the autopilot answering a ground station) or a forgery: not guardian's answer.
+                self.rejected["command_ack_for_another_system"] += 1
+                return
             if self.streams is not None and message.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
                 self._send(self.streams.on_ack(message))
                 self._flush_streams(now)
                 return
             self.commander.on_ack(message, now)
             return
+        if kind == "POSITION_TARGET_GLOBAL_INT":
+            self.commander.on_position_target(message, now)
+            return
         if kind == "STATUSTEXT":
             self._autopilot_text(message, now)
             return
-        for name, download in self.downloads.items():
-            was_active = download.active
-            self._send(download.on_message(message, now))
-            self._download_progress(name, was_active, now)
-
-    def _download_progress(self, name: str, was_active: bool, now: float) -> None:
-        download = self.downloads[name]
-        if not was_active or download.active:
-            return
-        if download.done:
-            self._mission_loaded(name, now)
-        elif download.failed:
-            self._notice(f"{name} download failed: {download.failed}", now, "warning")
+        self._send(self.places.on_message(message, now))
+        self._flush_places(now)
 
     def _autopilot_text(self, message, now: float) -> None:
         text = message.text if isinstance(message.text, str) else message.text.decode(errors="replace")
@@ -333,10 +370,11 @@ class GuardianService:
                 self.config.daemon.link.system_id, self.config.daemon.link.autopilot_component,
                 mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)])
             self.next_home_request_at = now + HOME_REQUEST_PERIOD_S
-        for name, download in self.downloads.items():
-            was_active = download.active
-            self._send(download.poll(now))
-            self._download_progress(name, was_active, now)
+        self._send(self.places.poll(now))
+        self._flush_places(now)
+        self.mode.tick(now)
+        self._mode_settled(None, now)
+        self.own.fire("tick", now)
         self._check_health(now)
         if self.streams is not None and self.last_heartbeat_at is not None and (
                 now - self.last_heartbeat_at <= self.config.daemon.safety.heartbeat_timeout_s):
@@ -356,8 +394,8 @@ class GuardianService:
         problem = None
         if self.last_heartbeat_at is not None and now - self.last_heartbeat_at > safety.heartbeat_timeout_s:
             problem = f"autopilot heartbeat lost for {now - self.last_heartbeat_at:.1f} s"
-        elif now - (self.last_own_at if self.last_own_at is not None else self.started_at) > safety.stale_telemetry_s:
-            problem = "own-state telemetry stale"
+        elif self.own.state == "STALE" or (self.own.state == "NONE" and now - self.started_at > safety.stale_telemetry_s):
+            problem = "own-state telemetry stale"  # refused own states count as none (guardian/beliefs/own_position.py)
         if problem and self.degraded is None:
             self.degraded = problem
             self.records.append({"kind": "degraded", "link_t": now, "t": self.decoder.autopilot_t, "reason": problem})
@@ -373,86 +411,14 @@ class GuardianService:
     # ------------------------------------------------------------ mission
 
     def _start_downloads(self, now: float) -> None:
-        # One download at a time: the mission first, then the rally points.
-        self._send(self.downloads["mission"].start(now))
-        self.rally_after_mission = True
-
-    def _mission_loaded(self, name: str, now: float) -> None:
-        self.loaded[name] = self.downloads[name].items
-        if name == "mission" and self.rally_after_mission:
-            self.rally_after_mission = False
-            self._send(self.downloads["rally"].start(now))
-        self._apply_places(now)
-
-    def _apply_places(self, now: float) -> None:
-        """Goal and refuges from the downloaded items; they need home to be placed, so wait for it."""
-        if self.decoder.home is None:
-            return
-        if "mission" in self.loaded:
-            self._set_goal(self.loaded.pop("mission"), now)
-        if "rally" in self.loaded:
-            self._set_refuges(self.loaded.pop("rally"), now)
-
-    def _set_goal(self, items: list, now: float) -> None:
-        override = self.config.daemon.goal
-        waypoints = [self.from_item(i) for i in items if i.command in WAYPOINT_COMMANDS]
-        goal = self.from_latlon(override) if override is not None else next(
-            (w for w in reversed(waypoints) if w is not None), None)
-        if goal is None:
-            self._notice("no delivery goal: the mission has no waypoint", now, "warning")
-            return
-        self.core.handle(MissionGoal(self.decoder.autopilot_t or 0.0, goal), self.decoder.autopilot_t or 0.0)
-        self.records.append({"kind": "mission", "link_t": now, "goal": list(goal)})
-
-    def _set_refuges(self, items: list, now: float) -> None:
-        override = self.config.daemon.refuges
-        if override is not None:
-            places = [self.from_latlon(p) for p in override]
-        else:
-            places = [self.from_item(i) for i in items if i.command in RALLY_COMMANDS]
-        refuges = tuple(p for p in places if p is not None)
-        self.core.handle(Refuges(self.decoder.autopilot_t or 0.0, refuges), self.decoder.autopilot_t or 0.0)
-        self.records.append({"kind": "refuges", "link_t": now, "refuges": [list(r) for r in refuges]})
-
-    def from_item(self, item) -> Vec2 | None:
-        local = None if self.decoder.home is None else local_from_degE7(item.x, item.y, None, self.decoder.home)
-        return None if local is None else local[:2]
-
-    def from_latlon(self, place: LatLon) -> Vec2 | None:
-        if self.decoder.home is None:
-            return None
-        north, east, _ = ned_from_geodetic(Geodetic(place.lat, place.lon, self.decoder.home.alt_m), self.decoder.home)
-        return (north, east)
+        self._send(self.places.start(now))
 
     def to_global(self, target: Vec2) -> Geodetic | None:
-        if self.decoder.home is None:
-            return None
-        return geodetic_from_ned(target[0], target[1], 0.0, self.decoder.home)
+        return self.places.to_global(target)
 
     def collision_reports(self) -> list:
-        """COLLISION (247) per threat in view: its level, and when and how close it will pass if nothing changes."""
-        core = self.core
-        own = core.own
-        velocities = core.threats.velocities(core.decided_t)
-        flee = self.config.trigger.thresholds.flee
-        capture = self.config.risk.closing.capture_radius_m
-        reports = []
-        for threat_id, position in core.threat_positions.items():
-            prediction = predict_encounter(own.position, own.velocity, position,
-                                           velocities.get(threat_id, (0.0, 0.0, 0.0)), capture)
-            factors = core.risk.threats.get(threat_id)
-            risk = sum(factors.weighted().values()) if factors is not None else 0.0
-            level = (mavlink.MAV_COLLISION_THREAT_LEVEL_HIGH if flee is not None and risk >= flee
-                     else mavlink.MAV_COLLISION_THREAT_LEVEL_LOW if risk > 0.0
-                     else mavlink.MAV_COLLISION_THREAT_LEVEL_NONE)
-            action = (mavlink.MAV_COLLISION_ACTION_MOVE_HORIZONTALLY if core.behaviour in MOVING_RESPONSES
-                      else mavlink.MAV_COLLISION_ACTION_HOVER if core.behaviour == Behaviour.THANATOSIS
-                      else mavlink.MAV_COLLISION_ACTION_REPORT)
-            source, number = collision_source(threat_id)
-            reports.append(mavlink.MAVLink_collision_message(
-                source, number, action, level, min(prediction.time_to_cpa_s, MAX_REPORTED_S),
-                abs(position[2] - own.position[2]), prediction.miss_distance_m))
-        return reports
+        """COLLISION (247) per threat in view (guardian/mavlink/collision.py)."""
+        return collision_reports(self.core, self.config)
 
     # ------------------------------------------------------------ output
 
@@ -460,6 +426,11 @@ class GuardianService:
         message = f"guardian: {text}"
         self.records.append({"kind": "status", "link_t": now, "t": self.decoder.autopilot_t, "text": message})
         self._send([mavlink.MAVLink_statustext_message(SEVERITY[severity], message[:STATUSTEXT_LEN].encode(), 0, 0)])
+
+    def _flush_places(self, now: float) -> None:
+        for text, severity in self.places.take_notices():
+            self._notice(text, now, severity)
+        self.records.extend(self.places.take_records())
 
     def _flush_streams(self, now: float) -> None:
         for text in self.streams.take_notices():
@@ -469,10 +440,16 @@ class GuardianService:
 
     def _flush_commander(self, now: float) -> None:
         commander = self.commander
-        if not (commander.outgoing or commander.notices or commander.resolved
+        if not (commander.outgoing or commander.notices or commander.resolved or commander.retry
                 or len(commander.records) != self._commands_logged):
             return  # the common case, once per message: nothing to do
         self._send(commander.take_outgoing())
+        if commander.retry is not None:
+            # Its commands were not confirmed: the behaviour in force goes out again at the next decision.
+            self.records.append({"kind": "retry", "link_t": now, "t": self.decoder.autopilot_t,
+                                 "reason": commander.retry, "behaviour": str(self.core.behaviour)})
+            commander.retry = None
+            self.core.navigation = None
         for text in self.commander.notices:
             self._notice(text, now, "warning")
         self.commander.notices.clear()

@@ -60,22 +60,23 @@ class ScriptedAutopilot:
     def item(self, seq, north_east, command, mission_type):
         place = geodetic_from_ned(north_east[0], north_east[1], 0.0, HOME)
         return mavlink.MAVLink_mission_item_int_message(
-            191, 1, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, 0, 0, 0, 0,
+            1, 191, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, 0, 0, 0, 0,
             degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg), 0, mission_type)
 
     def boot(self):
-        """Heartbeat, home, then answer the mission and rally downloads."""
+        """Heartbeat, own position, home, then answer the mission and rally downloads."""
         sent = self.send(self.heartbeat())
         assert kinds(sent) == ["MISSION_REQUEST_LIST"]
         assert "COMMAND_LONG" in kinds(self.poll(0.0))  # REQUEST_MESSAGE for HOME_POSITION
+        self.send(global_position(0, 0.0, 0.0))  # ArduPilot's home is where the rover is: guardian checks
         self.send(home_position())
         plan = mavlink.MAV_MISSION_TYPE_MISSION
         rally = mavlink.MAV_MISSION_TYPE_RALLY
-        assert kinds(self.send(mavlink.MAVLink_mission_count_message(191, 1, 2, plan))) == ["MISSION_REQUEST_INT"]
+        assert kinds(self.send(mavlink.MAVLink_mission_count_message(1, 191, 2, plan))) == ["MISSION_REQUEST_INT"]
         self.send(self.item(0, (0.0, 0.0), mavlink.MAV_CMD_NAV_WAYPOINT, plan))  # ArduPilot's home item
         answer = self.send(self.item(1, GOAL, mavlink.MAV_CMD_NAV_WAYPOINT, plan))
         assert kinds(answer) == ["MISSION_ACK", "MISSION_REQUEST_LIST"]
-        self.send(mavlink.MAVLink_mission_count_message(191, 1, 1, rally))
+        self.send(mavlink.MAVLink_mission_count_message(1, 191, 1, rally))
         assert kinds(self.send(self.item(0, REFUGE, mavlink.MAV_CMD_NAV_RALLY_POINT, rally))) == ["MISSION_ACK"]
 
 

@@ -5,7 +5,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from guardian.events import Behaviour, GoTo, Hold, ReleaseParcel, ResumeTask
 from guardian.mavlink.ardupilot import POSITION_ONLY, RoverMode
 from guardian.mavlink.codec import AutopilotStatus
-from guardian.mavlink.commander import CommandingConfig, RoverCommander
+from guardian.mavlink.commander import CommandingConfig, RoverCommander, ack_addressed_to
 from guardian.mavlink.units import Geodetic, geodetic_from_ned
 
 HOME = Geodetic(51.5, -2.6, 10.0)
@@ -19,7 +19,7 @@ def commander(**config):
 
 
 def ack(command, result=mavlink.MAV_RESULT_ACCEPTED):
-    return mavlink.MAVLink_command_ack_message(command, result, 0, 0, 255, 191)
+    return mavlink.MAVLink_command_ack_message(command, result, 0, 0, 1, 191)
 
 
 def sent(c):
@@ -83,25 +83,105 @@ def test_a_person_changing_the_mode_is_respected():
 
 
 def test_unanswered_command_is_resent_with_rising_confirmation_then_times_out_and_holds():
-    c = commander(ack_timeout_s=0.5, ack_attempts=3)
+    c = commander(ack_timeout_s=0.5, ack_attempts=3, mode_evidence_s=2.5)
     c.apply([FLEE], 10.0, 0.0)
     for now in (0.5, 1.0, 1.5):
         c.poll(now)
     sends = sent(c)
-    assert sends[:3] == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0, k) for k in range(3)]
-    assert sends[3] == (mavlink.MAV_CMD_DO_SET_MODE, 4.0, 0)  # fallback: HOLD, and no speed or target
+    assert sends == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0, k) for k in range(3)]
+    c.poll(3.9)
+    assert sent(c) == []  # the heartbeats may yet show GUIDED (every ACK lost): wait mode_evidence_s
+    c.poll(4.0)
+    assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, 4.0, 0)]  # fallback: HOLD, and no speed or target
+    assert c.retry == "DO_SET_MODE GUIDED unanswered"  # ... and the flee is sent afresh after it
     assert [(r.command, r.ack, r.attempts) for r in c.records[:3]] == [
         ("DO_SET_MODE GUIDED", "TIMEOUT", 3), ("SET_POSITION_TARGET 3.00,4.00", None, 0), ("DO_CHANGE_SPEED 1", None, 0)]
     assert any("TIMEOUT" in n for n in c.notices)
 
 
-def test_denied_mode_change_drops_what_depended_on_it():
-    c = commander(on_failure="report")
+def test_denied_mode_change_drops_what_depended_on_it_once_the_heartbeats_agree():
+    c = commander(on_failure="report", mode_evidence_s=2.5)
     c.apply([FLEE], 10.0, 0.0)
     c.take_outgoing()
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_DENIED), 0.1)
+    assert sent(c) == [] and len(c.queue) == 2  # target and speed wait: an ACK alone settles nothing
+    c.poll(2.6)
     assert sent(c) == [] and c.queue == type(c.queue)()
     assert c.records[0].ack == "DENIED"
+
+
+def test_a_denial_the_heartbeats_contradict_is_taken_as_done():
+    c = commander()
+    c.apply([FLEE], 10.0, 0.0)
+    c.take_outgoing()
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_DENIED), 0.1)  # forged, or crossed
+    c.on_status(AutopilotStatus(RoverMode.GUIDED, True), 0.8)  # the mode belief: the autopilot is in GUIDED
+    assert [m[0] for m in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT", mavlink.MAV_CMD_DO_CHANGE_SPEED]
+    assert c.owned_mode == RoverMode.GUIDED and c.rejected["command_ack_contradicted_by_heartbeat"] == 1
+
+
+def test_a_denial_then_an_acceptance_for_one_command_goes_on_as_accepted():
+    c = commander()
+    c.apply([FLEE], 10.0, 0.0)
+    c.take_outgoing()
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_DENIED), 0.1)  # a forger racing the autopilot
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)  # the autopilot's own answer
+    assert [m[0] for m in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT", mavlink.MAV_CMD_DO_CHANGE_SPEED]
+    assert c.rejected["command_ack_conflict"] == 1 and c.mode_request.phase == "accepted"
+
+
+def test_an_acknowledged_mode_the_heartbeats_never_show_is_tried_again():
+    c = commander(mode_evidence_s=2.5)
+    c.apply([FLEE], 10.0, 0.0)
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)  # forged, say: the autopilot stays in AUTO
+    c.take_outgoing()
+    c.poll(2.6)
+    assert c.retry == "DO_SET_MODE GUIDED not applied" and c.owned_mode is None
+    assert c.rejected["mode_change_not_applied"] == 1
+    c.retry = None
+    c.apply([FLEE], 12.0, 2.7)  # the service resets the core's navigation: the flee goes out afresh
+    assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0, 0)]
+
+
+def feedback(c, north_east):
+    place = geodetic_from_ned(north_east[0], north_east[1], 0.0, HOME)
+    return mavlink.MAVLink_position_target_global_int_message(
+        0, mavlink.MAV_FRAME_GLOBAL, 0xFDF8, round(place.lat_deg * 1e7), round(place.lon_deg * 1e7), 10.0,
+        0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def test_a_guided_target_the_autopilot_does_not_echo_is_sent_again_until_it_does():
+    c = commander(target_confirm_s=1.0)
+    guided(c)
+    c.poll(0.9)
+    assert sent(c) == []
+    c.poll(1.1)  # sent at 0.1 s, no POSITION_TARGET_GLOBAL_INT since
+    assert [m[0] for m in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT"]
+    c.on_position_target(feedback(c, (0.0, 0.0)), 1.3)  # the autopilot's old destination: not ours
+    c.on_position_target(feedback(c, (3.0, 4.0)), 1.5)
+    assert c.target_pending is None and c.records[1].confirmed_t == 1.5
+    c.poll(5.0)
+    assert sent(c) == []
+
+
+def test_a_target_never_confirmed_sends_the_behaviour_afresh():
+    c = commander(target_confirm_s=1.0, ack_attempts=2)
+    guided(c)
+    c.on_position_target(feedback(c, (0.0, 0.0)), 0.2)  # the autopilot does stream its destination
+    c.poll(1.1)
+    c.poll(2.2)
+    assert c.retry == "SET_POSITION_TARGET 3.00,4.00 not confirmed" and c.target_set is None
+    assert c.rejected["guided_target_unconfirmed"] == 1
+
+
+def test_a_speed_refused_before_the_target_arrived_is_sent_again_once_it_has():
+    c = commander()
+    c.apply([FLEE], 10.0, 0.0)
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
+    c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_RESULT_FAILED), 0.2)  # GUIDED still in Stop
+    c.take_outgoing()
+    c.on_position_target(feedback(c, (3.0, 4.0)), 0.6)
+    assert sent(c) == [(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1.0, 0)]
 
 
 def test_ack_for_another_command_is_ignored():
@@ -110,6 +190,14 @@ def test_ack_for_another_command_is_ignored():
     c.take_outgoing()
     c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED), 0.1)
     assert c.inflight is not None and c.records[0].ack is None
+    assert c.rejected["command_ack_unexpected"] == 1
+
+
+def test_an_ack_is_for_guardian_only_if_its_target_fields_say_so():
+    answer = mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_SET_MODE, 0, 0, 0, 255, 190)
+    assert not ack_addressed_to(answer, 1, 191)  # the autopilot answering the ground station
+    assert ack_addressed_to(ack(mavlink.MAV_CMD_DO_SET_MODE), 1, 191)
+    assert ack_addressed_to(mavlink.MAVLink_command_ack_message(176, 0), 1, 191)  # an old autopilot: unset
 
 
 def test_hold_and_parcel_release():

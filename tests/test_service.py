@@ -97,7 +97,7 @@ def test_a_changed_mission_is_downloaded_again(pilot):
     pilot.send(mavlink.MAVLink_mission_current_message(1, 2, 0, 0))
     assert kinds(pilot.send(mavlink.MAVLink_mission_current_message(1, 2, 0, 0))) == []  # unchanged: nothing
     assert kinds(pilot.send(mavlink.MAVLink_mission_current_message(1, 3, 0, 0))) == ["MISSION_REQUEST_LIST"]
-    pilot.send(mavlink.MAVLink_mission_count_message(191, 1, 1, plan))
+    pilot.send(mavlink.MAVLink_mission_count_message(1, 191, 1, plan))
     pilot.send(pilot.item(0, (7.0, -1.0), mavlink.MAV_CMD_NAV_WAYPOINT, plan))
     assert pilot.service.core.goal == pytest.approx((7.0, -1.0), abs=0.02)
 
@@ -114,21 +114,27 @@ def test_configured_goal_overrides_the_mission():
 
 def test_a_disarmed_rover_is_not_commanded_until_it_is_armed(pilot):
     pilot.armed = False
-    sent = approach(pilot, 1.0, 16.0)
+    sent = approach(pilot, 1.0, 14.6)
     assert pilot.service.core.behaviour is Behaviour.FLEE
     assert commands(sent) == []
     assert [t for t in (m.text for m in sent if m.get_type() == "STATUSTEXT") if "disarmed" in t] == [
         "guardian: rover disarmed: not commanding flee"]
-    pilot.armed = True
-    armed = approach(pilot, pilot.now + 0.1, 1.2, start_m=1.5, speed=0.0, until_command=True)
+    pilot.armed = True  # believed once the heartbeats have shown it for daemon.beliefs.mode_confirm_s
+    armed = approach(pilot, 15.6, 3.0, start_m=8.0 - 0.5 * 14.6, until_command=True)  # the same drone, on
     assert commands(armed) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0)]  # the flee, sent once it can drive
+    assert pilot.now == pytest.approx(17.1)  # 1.5 s after the first armed heartbeat (15.6 s), a second between
 
 
 def test_an_autopilot_reboot_is_said_and_its_mission_loaded_again(pilot):
     from .mavlink_helpers import global_position
 
     approach(pilot, 10.0, 1.0)  # the autopilot has been up for 10 s
-    sent = pilot.send(global_position(500, 0.0, 0.0))  # ... and is up again for half a second
+    sent = []
+    for k in range(5):  # ... and is up again: its new clock over a second, none of the old one between
+        pilot.poll(11.0 + 0.25 * k)
+        sent += pilot.send(global_position(500 + 250 * k, 0.0, 0.0))
     assert "MISSION_REQUEST_LIST" in kinds(sent)
     assert "guardian: autopilot rebooted; reloading mission" in [m.text for m in sent if m.get_type() == "STATUSTEXT"]
-    assert pilot.service.core.own.t == pytest.approx(10.9)  # the core's time did not go back
+    assert pilot.service.decoder.reboots == 1
+    # The last old stamp (10.9 s) came at link time 10.8 s, the reboot is believed at 12.0 s: 1.2 s on.
+    assert pilot.service.core.own.t == pytest.approx(10.9 + 1.2)

@@ -49,6 +49,7 @@ def test_random_field_values_never_break_the_service(seed, tracking):
     # Still alive: a sane heartbeat and position are taken as ever.
     service.receive(bytes(heartbeat().pack(autopilot)), 20.0)
     before = service.counters["own_states"]
-    # Far behind whatever clock the fuzz left: taken as a reboot, so it counts whatever that clock is.
-    service.receive(bytes(global_position(0, 1.0, 2.0).pack(autopilot)), 20.0)
-    assert service.counters["own_states"] == before + 1
+    # A steady clock far behind whatever the fuzz left: a reboot once it has held for a second, so it counts.
+    for k in range(6):
+        service.receive(bytes(global_position(250 * k, 1.0, 2.0).pack(autopilot)), 20.0 + 0.25 * k)
+    assert service.counters["own_states"] >= before + 1

@@ -13,6 +13,8 @@ from __future__ import annotations
 from enum import IntEnum
 from typing import Literal
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 
 class RoverMode(IntEnum):
     """ArduPilot Rover flight modes (HEARTBEAT.custom_mode, DO_SET_MODE param2)."""
@@ -96,3 +98,40 @@ FORCE_DISARM_MAGIC = 21196.0
 #: Message ids ArduPilot accepts unsigned on a signed link (GCS_Signing.cpp
 #: accept_unsigned_callback: RADIO_STATUS from a telemetry radio, which cannot sign).
 UNSIGNED_ALLOWED_MSG_IDS = frozenset({109})  # RADIO_STATUS
+
+
+#: What ArduPilot's Rover firmware reports itself as: a rover, or a boat (FRAME_CLASS 2); same modes.
+ROVER_TYPES = frozenset({mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SURFACE_BOAT})
+
+
+def unsupported_autopilot(status) -> str | None:
+    """The autopilot's name if ArduPilot Rover's mode numbers would be wrong for it, else None.
+
+    ``status`` has the HEARTBEAT's ``autopilot`` (MAV_AUTOPILOT) and ``vehicle_type`` (MAV_TYPE).
+
+    Mode numbers mean different things on other firmware: 4 is HOLD on Rover
+    but GUIDED on ArduCopter, and PX4 packs a main and a sub mode into
+    custom_mode. Commanding those with Rover's numbers would be unsafe.
+    """
+    if status.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and status.vehicle_type in ROVER_TYPES:
+        return None
+    autopilot = _enum_name("MAV_AUTOPILOT", status.autopilot)
+    vehicle = _enum_name("MAV_TYPE", status.vehicle_type)
+    return f"{autopilot} {vehicle}"
+
+
+FIRMWARE_NAMES = {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot", mavlink.MAV_AUTOPILOT_PX4: "PX4"}
+
+
+def _enum_name(enum: str, value: int) -> str:
+    if enum == "MAV_AUTOPILOT" and value in FIRMWARE_NAMES:
+        return FIRMWARE_NAMES[value]
+    entry = mavlink.enums[enum].get(value)
+    return entry.name.removeprefix(f"{enum}_") if entry is not None else f"{enum} {value}"
+
+
+def mode_name(mode: int | None) -> str:
+    try:
+        return RoverMode(mode).name
+    except ValueError:
+        return f"mode {mode}"

@@ -5,28 +5,32 @@ Time: the core runs on the autopilot's clock. Own-state messages carry it
 seen, since a threat's own clock (another system's boot time) means nothing
 here. Replaying a log therefore reproduces the live run's times exactly.
 
-A reboot of the autopilot starts its clock again from 0; a jump back of more
-than REBOOT_JUMP_S is taken for one, and the core's time carries on from where
-it was (``reboots`` counts them). A smaller step back is a late or duplicated
-message, dropped as such.
+What the autopilot's messages say goes through guardian's beliefs about it
+(guardian/beliefs/), each a state machine that no single frame can move: who
+the autopilot is (HEARTBEAT type, latched at first contact), its clock
+(stamps checked against the link's clock; reboots and re-anchoring only on
+consistent evidence), where home is (believed only near the rover's own
+position; the origin then stays put) and its battery (one streamed source, no
+implausible jumps). A message they refuse is dropped and counted in
+``rejected`` by reason.
 
-Positions: GLOBAL_POSITION_INT and friends convert to local NED about the first
-HOME_POSITION the autopilot reports (units.ned_from_geodetic); until it is known
-no position is passed on, so every event the core sees is in one frame. That
-origin then stays put: ArduPilot Rover moves its home while disarmed
-(``Rover::update_home``) and on DO_SET_HOME, and a moving origin would shift the
-goal and refuges, placed once, against everything placed later.
-``home_moved_m`` says how far the autopilot's home now is from the origin.
+Positions: GLOBAL_POSITION_INT and friends convert to local NED about the
+believed home (units.ned_from_geodetic); until it is known no position is
+passed on, so every event the core sees is in one frame.
 """
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from guardian.beliefs.battery import BatteryBelief
+from guardian.beliefs.clock import ClockBelief
+from guardian.beliefs.identity import Identity, IdentityBelief
+from guardian.beliefs.places import HomeBelief
+from guardian.config import BeliefsConfig
 from guardian.events import Event, OwnState
 from guardian.tracking import measurements
 from guardian.mavlink.units import (
@@ -35,22 +39,22 @@ from guardian.mavlink.units import (
     local_from_degE7,
     m_from_cm,
     m_from_mm,
-    ned_from_geodetic,
     rad_from_cdeg,
     valid_lat_lon,
 )
 
 THREAT_SOURCES = frozenset({"ADSB_VEHICLE", "OPEN_DRONE_ID_LOCATION", "OBSTACLE_DISTANCE_3D"})
+#: Handed on as they are, for the commander (ACKs, target feedback) and the mission downloads.
 LINK_MESSAGES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_INT",
-                           "MISSION_REQUEST", "STATUSTEXT"})
+                           "MISSION_REQUEST", "STATUSTEXT", "POSITION_TARGET_GLOBAL_INT"})
 #: Every message the decoder acts on; anything else it drops unread (replay need not decode it).
 WANTED_MESSAGES = THREAT_SOURCES | LINK_MESSAGES | {
     "HEARTBEAT", "HOME_POSITION", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS", "MISSION_CURRENT"}
 WANTED_MESSAGE_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in WANTED_MESSAGES)
 UNKNOWN_HEADING_CDEG = 65535  # GLOBAL_POSITION_INT.hdg when unknown
 UNKNOWN_BATTERY = -1  # BATTERY_STATUS / SYS_STATUS battery_remaining when unknown
+FIRST_BATTERY_MONITOR = 0  # BATTERY_STATUS.id of the battery guardian watches (ArduPilot: BATT_*, monitor 1)
 GCS_SYSTEM_ID = 255
-REBOOT_JUMP_S = 5.0  # a step back in time_boot_ms larger than this: the autopilot rebooted
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,10 +82,12 @@ class MissionState:
 class TelemetryDecoder:
     """Turns what the autopilot and the threat sources send into core events and link notes.
 
-    ``decode(message)`` returns a list of core events (OwnState, ThreatPosition)
-    and notes for the link layer (AutopilotStatus, MissionState, the raw
-    COMMAND_ACK and mission-protocol messages). Messages that cannot be used are
-    dropped and counted in ``rejected`` by reason.
+    ``decode(message, now)`` (``now``: the link's clock) returns a list of core
+    events (OwnState, ThreatPosition) and notes for the link layer
+    (AutopilotStatus from a believed HEARTBEAT, MissionState, the raw
+    COMMAND_ACK, POSITION_TARGET_GLOBAL_INT and mission-protocol messages).
+    Messages that cannot be used are dropped and counted in ``rejected`` by
+    reason (a counter the service shares with its other parts).
     """
 
     def __init__(
@@ -90,21 +96,49 @@ class TelemetryDecoder:
         own_component: int = 1,
         threat_systems: frozenset[int] | None = None,
         friendly_systems: frozenset[int] = frozenset({GCS_SYSTEM_ID}),
+        beliefs: BeliefsConfig = BeliefsConfig(),
+        rejected: Counter[str] | None = None,
     ):
         self.own_system = own_system
         self.own_component = own_component
         self.threat_systems = threat_systems  # None: any other system that reports a position
         self.friendly_systems = friendly_systems
-        self.home: Geodetic | None = None  # the local frame's origin: the first home reported
-        self.home_moved_m = 0.0
-        self.autopilot_t: float | None = None
-        self.reboots = 0
-        self._clock_offset_s = 0.0  # added to time_boot_ms after a reboot, so core time runs on
-        self.battery_pct: float | None = None
-        self.rejected: Counter[str] = Counter()
+        self.rejected: Counter[str] = rejected if rejected is not None else Counter()
+        self.identity = IdentityBelief(beliefs.identity_change_s, self.rejected)
+        self.clock = ClockBelief(beliefs.clock_confirm_s, beliefs.reboot_messages, rejected=self.rejected)
+        self.places = HomeBelief(beliefs.max_from_home_m, self.rejected)
+        self.battery = BatteryBelief(beliefs.battery_confirm_s, self.rejected)
         self.autopilot_messages: Counter[int] = Counter()  # by message id, all the autopilot sent (stream rates)
 
-    def decode(self, message) -> list:
+    @property
+    def beliefs(self) -> tuple:
+        return self.identity, self.clock, self.places, self.battery
+
+    @property
+    def home(self) -> Geodetic | None:
+        """The local frame's origin: the first home believed."""
+        return self.places.origin
+
+    @property
+    def home_moved_m(self) -> float:
+        return self.places.moved_m
+
+    @property
+    def autopilot_t(self) -> float | None:
+        return self.clock.autopilot_t
+
+    @property
+    def reboots(self) -> int:
+        return self.clock.reboots
+
+    @property
+    def battery_pct(self) -> float | None:
+        return self.battery.pct
+
+    def take_reports(self) -> list[dict]:
+        return [report for belief in self.beliefs for report in belief.take_reports()]
+
+    def decode(self, message, now: float) -> list:
         kind = message.get_type()
         system = message.get_srcSystem()
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
@@ -115,27 +149,32 @@ class TelemetryDecoder:
             return self._threat_source(kind, message)
         if system == self.own_system and message.get_srcComponent() == self.own_component:
             self.autopilot_messages[message.get_msgId()] += 1
-            return self._from_autopilot(kind, message)
+            return self._from_autopilot(kind, message, now)
         return self._from_other(kind, system, message)
 
     # ------------------------------------------------------------ own rover
 
-    def _from_autopilot(self, kind: str, message) -> list:
+    def _from_autopilot(self, kind: str, message, now: float) -> list:
         if kind == "HEARTBEAT":
             if message.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
+                return []
+            if not self.identity.observe(Identity(int(message.autopilot), int(message.type)), now):
                 return []
             armed = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             return [AutopilotStatus(int(message.custom_mode), armed, int(message.autopilot), int(message.type))]
         if kind == "HOME_POSITION":
-            return self._home(message)
+            place = self._geodetic(message.latitude, message.longitude, message.altitude, "home_position_invalid")
+            if place is not None:
+                self.places.fire("home", place, now)
+            return []
         if kind == "GLOBAL_POSITION_INT":
-            return self._own_position(message)
+            return self._own_position(message, now)
         if kind == "BATTERY_STATUS":
-            self._battery(message.battery_remaining)
+            if message.id == FIRST_BATTERY_MONITOR:
+                self._battery("BATTERY_STATUS", message.battery_remaining, now)
             return []
         if kind == "SYS_STATUS":
-            if self.battery_pct is None:  # BATTERY_STATUS, where sent, is the better source
-                self._battery(message.battery_remaining)
+            self._battery("SYS_STATUS", message.battery_remaining, now)
             return []
         if kind == "MISSION_CURRENT":
             return [MissionState(int(message.seq), int(getattr(message, "total", 0) or 0))]
@@ -143,50 +182,37 @@ class TelemetryDecoder:
             return [message]
         return []
 
-    def _home(self, message) -> list:
-        lat, lon = deg_from_degE7(message.latitude), deg_from_degE7(message.longitude)
-        if not valid_lat_lon(lat, lon) or (message.latitude == 0 and message.longitude == 0):
-            self.rejected["home_position_invalid"] += 1
-            return []
-        reported = Geodetic(lat, lon, m_from_mm(message.altitude))
-        if self.home is None:
-            self.home = reported
-        else:
-            north, east, _ = ned_from_geodetic(reported, self.home)
-            self.home_moved_m = math.hypot(north, east)
-        return []
+    def _geodetic(self, lat_e7: int, lon_e7: int, alt_mm: int, reason: str) -> Geodetic | None:
+        lat, lon = deg_from_degE7(lat_e7), deg_from_degE7(lon_e7)
+        if not valid_lat_lon(lat, lon) or (lat_e7 == 0 and lon_e7 == 0):
+            self.rejected[reason] += 1
+            return None
+        return Geodetic(lat, lon, m_from_mm(alt_mm))
 
-    def _own_position(self, message) -> list[Event]:
-        if not self._clock(message.time_boot_ms):
-            return []  # a late packet: its position is older than what the core already has
+    def _own_position(self, message, now: float) -> list[Event]:
+        t = self.clock.stamp(message.time_boot_ms / 1000.0, now)
+        if t is None:
+            return []  # late, or stamped off the autopilot's clock: the clock belief counted why
+        if self.home is None:
+            place = self._geodetic(message.lat, message.lon, message.alt, "own_position_invalid_lat_lon")
+            if place is not None:
+                self.places.fire("fix", place, now)  # what a home report is checked against
+                self.rejected["own_position_before_home"] += 1
+            return []
         local = self._local(message.lat, message.lon, message.alt, "own_position")
         if local is None:
             return []
         velocity = (m_from_cm(message.vx), m_from_cm(message.vy), m_from_cm(message.vz))
         heading = 0.0 if message.hdg == UNKNOWN_HEADING_CDEG else rad_from_cdeg(message.hdg)
-        return [OwnState(self.autopilot_t, local, velocity, heading, self.battery_pct)]
+        return [OwnState(t, local, velocity, heading, self.battery.pct)]
 
-    def _clock(self, time_boot_ms: int) -> bool:
-        """Advance the autopilot clock; False for a message older than the clock (late, reordered)."""
-        t = time_boot_ms / 1000.0 + self._clock_offset_s
-        if self.autopilot_t is not None and t < self.autopilot_t:
-            if self.autopilot_t - t > REBOOT_JUMP_S:
-                self.reboots += 1
-                self._clock_offset_s = self.autopilot_t - time_boot_ms / 1000.0
-                return True  # this message is the new clock's zero, at the core's present
-            # A late duplicate or a reordered packet: the core's time never runs backwards.
-            self.rejected["autopilot_clock_went_backwards"] += 1
-            return False
-        self.autopilot_t = t
-        return True
-
-    def _battery(self, remaining: int) -> None:
+    def _battery(self, source: str, remaining: int, now: float) -> None:
         if remaining == UNKNOWN_BATTERY:
             return
         if not 0 <= remaining <= 100:
             self.rejected["battery_out_of_range"] += 1
             return
-        self.battery_pct = float(remaining)
+        self.battery.observe(source, float(remaining), now)
 
     def _local(self, lat_e7: int, lon_e7: int, alt_mm: int, what: str) -> tuple[float, float, float] | None:
         if self.home is None:

@@ -1,22 +1,43 @@
-"""Intents to ArduPilot Rover commands, sans-I/O: ordered, acknowledged, retried, and polite.
+"""Intents to ArduPilot Rover commands, sans-I/O: ordered, acknowledged, confirmed, retried, and polite.
 
 - flee / protean / refuge (GoTo): DO_SET_MODE GUIDED, then
   SET_POSITION_TARGET_GLOBAL_INT with the position-only type mask, then
   DO_CHANGE_SPEED (entering GUIDED resets the speed, and Rover takes a speed
   only once GUIDED has a destination); later GoTos send only what changed.
 - thanatosis (Hold): DO_SET_MODE HOLD. autotomy (ReleaseParcel): DO_GRIPPER release.
-- the task (ResumeTask): DO_SET_MODE back to the mode taken over from, but only
-  while the guardian still owns the mode; if a person changed it meanwhile the
-  guardian leaves it alone and says so.
+- the task (ResumeTask): DO_SET_MODE back to the mode taken over from (the
+  mode guardian *believed* the rover in at take-over, never a HEARTBEAT's
+  say-so), but only while the guardian still owns the mode; if a person
+  changed it meanwhile the guardian leaves it alone and says so.
+
 Every COMMAND_LONG waits for its COMMAND_ACK: resent every ``ack_timeout_s``
 with the confirmation field counting up (the MAVLink command protocol), and
-after ``ack_attempts`` sends it is reported as TIMEOUT. A refused or unanswered
-mode change drops the steps that depended on it and falls back as configured.
+after ``ack_attempts`` sends it is reported as TIMEOUT. Only an ACK for the
+command in flight counts; the service drops ACKs addressed to another system
+or component first (:func:`ack_addressed_to`, as MAVSDK's
+``MavlinkCommandSender::receive_command_ack``).
+
+An ACK is a claim, and anyone can forge one, so a mode change is settled by
+the autopilot's HEARTBEATs (the mode belief, fed in through ``on_status``):
+acknowledged but not shown within ``mode_evidence_s`` is reported and tried
+again; refused or unanswered but shown is taken as done; refused and not shown
+drops the steps that depended on it and falls back as configured. While the
+mode belief weighs a change nobody asked for (``mode_unsettled_since``), the
+hand-back waits, for at most ``mode_hold_s``: a person may be taking over.
+
+A GUIDED target has no ACK. ArduPilot Rover reports its destination in
+POSITION_TARGET_GLOBAL_INT (``GCS_MAVLINK_Rover::send_position_target_global_int``,
+SRn_EXT_STAT stream) while a mode has one, so a target not echoed within
+``target_confirm_s`` is sent again, ``ack_attempts`` times; after that the
+behaviour is reported and sent afresh (``retry``: the service resets the core's
+navigation), never silently lost. A speed the autopilot refused before the
+target arrived (GUIDED's Stop submode refuses DO_CHANGE_SPEED) is sent again
+once the target is confirmed.
 """
 
 from __future__ import annotations
 
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -24,7 +45,7 @@ from typing import Literal
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.events import GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
-from guardian.mavlink.ardupilot import POSITION_ONLY, RoverMode
+from guardian.mavlink.ardupilot import POSITION_ONLY, RoverMode, mode_name, unsupported_autopilot
 from guardian.mavlink.codec import AutopilotStatus
 from guardian.mavlink.units import Geodetic, degE7_from_deg
 
@@ -37,9 +58,15 @@ ACK_NAMES = {
     mavlink.MAV_RESULT_IN_PROGRESS: "IN_PROGRESS",
 }
 GRIPPER_RELEASE = 0  # GRIPPER_ACTIONS.GRIPPER_ACTION_RELEASE
-#: What ArduPilot's Rover firmware reports itself as: a rover, or a boat (FRAME_CLASS 2); same modes.
-ROVER_TYPES = frozenset({mavlink.MAV_TYPE_GROUND_ROVER, mavlink.MAV_TYPE_SURFACE_BOAT})
 GROUND_SPEED = 1  # DO_CHANGE_SPEED param1: speed type
+TARGET_MATCH_DEGE7 = 2  # ArduPilot echoes the int32 degE7 it was sent; allow rounding elsewhere (~2 cm)
+
+
+def ack_addressed_to(ack, system: int, component: int) -> bool:
+    """Whether a COMMAND_ACK is for this system and component (0: an old autopilot that leaves them unset)."""
+    target_system = getattr(ack, "target_system", 0)
+    target_component = getattr(ack, "target_component", 0)
+    return target_system in (0, system) and target_component in (0, component)
 
 
 @dataclass
@@ -52,6 +79,7 @@ class CommandRecord:
     attempts: int = 0
     ack: str | None = None  # ACCEPTED, DENIED, ..., TIMEOUT; None while waiting or for messages with no ACK
     ack_t: float | None = None
+    confirmed_t: float | None = None  # a GUIDED target: when the autopilot's feedback showed it
 
 
 @dataclass
@@ -62,9 +90,23 @@ class Step:
     build: Callable[[int], object]  # confirmation -> message
     command_id: int | None = None  # MAV_CMD; None: fire and forget
     mode: int | None = None  # for DO_SET_MODE: the mode it asks for
+    speed: float | None = None  # for DO_CHANGE_SPEED: the speed it asks for
+    target: tuple[int, int] | None = None  # for a GUIDED target: (lat, lon) degE7 as sent
+    urgent: bool = True  # a threat response; the hand-back is not, and waits while the mode belief is unsettled
+    held_since: float | None = None  # when it began to wait for the mode belief
     group: int = 0  # steps queued by one intent; a failed mode change drops the rest of its group
     record: CommandRecord | None = None
     sent_at: float | None = None
+
+
+@dataclass
+class ModeRequest:
+    """A DO_SET_MODE under way: sent, then acknowledged or refused, until the HEARTBEATs settle it."""
+
+    step: Step
+    phase: Literal["sent", "accepted", "refused"] = "sent"
+    deadline: float | None = None  # the HEARTBEATs must show the mode (accepted) or not (refused) by then
+    unanswered: bool = False  # refused by TIMEOUT rather than by the autopilot
 
 
 @dataclass(frozen=True)
@@ -74,13 +116,17 @@ class CommandingConfig:
     ack_timeout_s: float = 0.5
     ack_attempts: int = 4
     on_failure: Literal["hold", "report"] = "hold"
+    target_confirm_s: float = 1.0
+    mode_evidence_s: float = 2.5
+    mode_hold_s: float = 3.0  # the hand-back waits at most this long while the mode belief is unsettled
 
 
 @dataclass
 class RoverCommander:
     config: CommandingConfig
     to_global: Callable[[Vec2], Geodetic | None]
-    autopilot_mode: int | None = None
+    rejected: Counter[str] = field(default_factory=Counter)
+    autopilot_mode: int | None = None  # as the mode belief has it
     saved_mode: int | None = None  # the mode taken over from
     owned_mode: int | None = None  # the mode the guardian set and still owns
     overridden: bool = False  # someone else changed the mode while the guardian owned it
@@ -88,11 +134,19 @@ class RoverCommander:
     target_set: Vec2 | None = None
     queue: deque[Step] = field(default_factory=deque)
     inflight: Step | None = None
+    mode_request: ModeRequest | None = None
+    target_pending: Step | None = None  # the last GUIDED target, until the autopilot's feedback shows it
+    speed_after_target: float | None = None  # a speed refused before the target arrived
+    feedback_seen: bool = False  # the autopilot has sent POSITION_TARGET_GLOBAL_INT at least once
+    mode_unsettled_since: float | None = None  # the mode belief weighs a change nobody asked for
+    retry: str | None = None  # why the service should send the current behaviour afresh
     outgoing: list = field(default_factory=list)
     records: list[CommandRecord] = field(default_factory=list)
     notices: list[str] = field(default_factory=list)
     resolved: list[CommandRecord] = field(default_factory=list)  # ACKed or timed out since last taken
     _group: int = 0
+    _not_applied: int = 0  # acknowledged mode changes in a row the heartbeats never showed
+    _said: set[str] = field(default_factory=set)
 
     # ----------------------------------------------------------- intents
 
@@ -113,8 +167,10 @@ class RoverCommander:
         self._pump(now)
 
     def hold_now(self, core_t: float | None, now: float, reason: str) -> None:
-        """Degraded service: stop the rover whatever else was queued."""
+        """Degraded service: stop the rover whatever else was queued or awaited."""
         self.queue.clear()
+        self.mode_request = None
+        self.target_pending = None
         self.notices.append(f"holding the rover: {reason}")
         self._group += 1
         self._take_over()
@@ -149,10 +205,13 @@ class RoverCommander:
         if self.overridden:
             self.notices.append("threat cleared; mode was changed by someone else, leaving it as it is")
         else:
-            self._queue(self._set_mode(self.saved_mode), core_t, now)
+            step = self._set_mode(self.saved_mode)
+            step.urgent = False
+            self._queue(step, core_t, now)
         self.saved_mode = None
         self.overridden = False
         self.speed_set = self.target_set = None
+        self.target_pending = self.speed_after_target = None
 
     def _pending(self) -> list[Step]:
         """The step waiting for its ACK, then the queued ones, in sending order."""
@@ -164,40 +223,176 @@ class RoverCommander:
                 return step.mode
         return self.owned_mode
 
+    @property
+    def requested_mode(self) -> int | None:
+        """The mode guardian's own DO_SET_MODE asks for while it is under way (the mode belief expects it)."""
+        return self.mode_request.step.mode if self.mode_request is not None else None
+
     # ------------------------------------------------------ from the link
 
+    def set_mode_unsettled(self, unsettled: bool, now: float) -> None:
+        if not unsettled:
+            self.mode_unsettled_since = None
+        elif self.mode_unsettled_since is None:
+            self.mode_unsettled_since = now
+
     def on_status(self, status: AutopilotStatus, now: float) -> None:
+        """The autopilot's mode as guardian believes it (the mode belief's, never one HEARTBEAT's)."""
         self.autopilot_mode = status.mode
-        changing = any(step.mode is not None for step in self._pending())
-        if self.owned_mode is not None and status.mode != self.owned_mode and not changing:
+        request = self.mode_request
+        if request is not None and status.mode == request.step.mode:
+            if request.phase != "sent":
+                self._mode_shown(request, now)
+            return  # shown before its ACK came: the ACK settles it
+        # The belief moved to a mode guardian did not ask for, and only on consecutive HEARTBEATs
+        # (guardian/beliefs/mode.py): a person, or the autopilot itself (a failsafe), changed it.
+        if self.owned_mode is not None or (self.saved_mode is not None and request is not None):
             self.overridden = True
             self.owned_mode = None
+            self.mode_request = None
             self.queue.clear()
+            self.target_pending = None
             self.notices.append(f"mode changed to {mode_name(status.mode)} by someone else; guardian stands back")
 
+    def _mode_shown(self, request: ModeRequest, now: float) -> None:
+        """The HEARTBEATs show the mode asked for: the request is done, whatever its ACK said."""
+        self.mode_request = None
+        self._not_applied = 0
+        if request.phase == "refused":
+            self.rejected["command_ack_contradicted_by_heartbeat"] += 1
+            self.notices.append(f"{request.step.label}: {request.step.record.ack}, yet the autopilot is in it")
+            self.owned_mode = request.step.mode if self.saved_mode is not None else None
+        self._pump(now)
+
     def on_ack(self, ack, now: float) -> None:
-        step = self.inflight
+        """A COMMAND_ACK from the autopilot, already known to be addressed to guardian."""
+        step, request = self.inflight, self.mode_request
         if step is None or step.command_id != ack.command:
+            if (request is not None and request.phase == "refused" and not request.unanswered
+                    and ack.command == request.step.command_id and ack.result == mavlink.MAV_RESULT_ACCEPTED):
+                # Two answers to one command: one is not the autopilot's. Go on as accepted, as the
+                # autopilot answers once; the HEARTBEATs settle it within mode_evidence_s either way.
+                self.rejected["command_ack_conflict"] += 1
+                request.phase = "accepted"
+                request.step.record.ack = "ACCEPTED"
+                self._accepted_mode(request.step, now)
+                self._pump(now)
+            else:
+                self.rejected["command_ack_unexpected"] += 1
             return
         if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
             return
         self._resolve(step, ACK_NAMES.get(ack.result, str(ack.result)), now)
-        if ack.result == mavlink.MAV_RESULT_ACCEPTED:
-            if step.mode is not None:
-                self.owned_mode = step.mode if self.saved_mode is not None else None
-        else:
+        if step.mode is not None:
+            self._mode_answered(step, ack.result == mavlink.MAV_RESULT_ACCEPTED, now, unanswered=False)
+        elif ack.result != mavlink.MAV_RESULT_ACCEPTED:
             self._failed(step, now)
         self._pump(now)
 
+    def _mode_answered(self, step: Step, accepted: bool, now: float, unanswered: bool) -> None:
+        request = self.mode_request
+        if request is None or request.step is not step:
+            request = self.mode_request = ModeRequest(step)
+        request.phase = "accepted" if accepted else "refused"
+        request.deadline = now + self.config.mode_evidence_s
+        request.unanswered = unanswered
+        if accepted:
+            self._accepted_mode(step, now)
+        if self.autopilot_mode == step.mode:
+            self._mode_shown(request, now)  # the heartbeats already show it
+
+    def _accepted_mode(self, step: Step, now: float) -> None:
+        self.owned_mode = step.mode if self.saved_mode is not None else None
+
+    def on_position_target(self, feedback, now: float) -> None:
+        """POSITION_TARGET_GLOBAL_INT from the autopilot: the destination its mode is driving to."""
+        self.feedback_seen = True
+        step = self.target_pending
+        if step is None or not (abs(feedback.lat_int - step.target[0]) <= TARGET_MATCH_DEGE7
+                                and abs(feedback.lon_int - step.target[1]) <= TARGET_MATCH_DEGE7):
+            return
+        step.record.confirmed_t = now
+        self.target_pending = None
+        if self.speed_after_target is not None:
+            speed, self.speed_after_target = self.speed_after_target, None
+            self._group += 1
+            self._queue(self._change_speed(speed), step.record.core_t, now)
+            self.speed_set = speed
+            self._pump(now)
+
     def poll(self, now: float) -> None:
+        self._settle_mode(now)
         step = self.inflight
         if step is not None and now - step.sent_at >= self.config.ack_timeout_s - 1e-9:
             if step.record.attempts >= self.config.ack_attempts:
                 self._resolve(step, "TIMEOUT", now)
-                self._failed(step, now)
+                if step.mode is not None:
+                    self._mode_answered(step, False, now, unanswered=True)
+                else:
+                    self._failed(step, now)
             else:
                 self._send(step, now)
+        self._check_target(now)
         self._pump(now)
+
+    def _settle_mode(self, now: float) -> None:
+        request = self.mode_request
+        if request is None or request.deadline is None or now < request.deadline:
+            return
+        self.mode_request = None
+        step = request.step
+        if request.phase == "refused":
+            self._failed(step, now)
+            if request.unanswered and step.mode == RoverMode.GUIDED:
+                self.retry = f"{step.label} unanswered"
+            return
+        # Acknowledged, yet the autopilot never showed it: a lost or forged ACK. Try again, boundedly.
+        self.rejected["mode_change_not_applied"] += 1
+        self._not_applied += 1
+        shown = mode_name(self.autopilot_mode)
+        if self._not_applied > self.config.ack_attempts:
+            self.notices.append(f"{step.label} acknowledged {self._not_applied} times, never shown; giving up")
+            self._not_applied = 0
+            return
+        self.notices.append(f"{step.label} acknowledged but the autopilot still reports {shown}; again")
+        if self.owned_mode == step.mode:
+            self.owned_mode = None
+        if step.mode == RoverMode.GUIDED:
+            # What followed it was for a GUIDED the autopilot is not in: drop it, send the behaviour afresh.
+            self.queue = deque(s for s in self.queue if s.group != step.group)
+            if self.inflight is not None and self.inflight.group == step.group:
+                self._resolve(self.inflight, "ABANDONED", now)
+            self.speed_set = self.target_set = None
+            self.target_pending = None
+            self.retry = f"{step.label} not applied"
+        else:
+            self._group += 1
+            again = self._set_mode(step.mode)
+            again.urgent = step.urgent
+            self._queue(again, step.record.core_t, now)
+
+    def _check_target(self, now: float) -> None:
+        step = self.target_pending
+        if (step is None or now - step.sent_at < self.config.target_confirm_s - 1e-9 or self.overridden
+                or self.autopilot_mode != RoverMode.GUIDED or self.mode_unsettled_since is not None):
+            return
+        if step.record.attempts < self.config.ack_attempts:
+            self._send(step, now)
+            return
+        self.target_pending = None
+        self.rejected["guided_target_unconfirmed"] += 1
+        if not self.feedback_seen:
+            self._say_once("no POSITION_TARGET_GLOBAL_INT from the autopilot: GUIDED targets cannot be confirmed "
+                           "(ArduPilot: set SRn_EXT_STAT)")
+            return
+        self.notices.append(f"{step.label} not confirmed after {step.record.attempts} sends; sending it afresh")
+        self.speed_set = self.target_set = None
+        self.retry = f"{step.label} not confirmed"
+
+    def _say_once(self, text: str) -> None:
+        if text not in self._said:
+            self._said.add(text)
+            self.notices.append(text)
 
     def _resolve(self, step: Step, ack: str, now: float) -> None:
         step.record.ack = ack
@@ -211,11 +406,14 @@ class RoverCommander:
 
     def _failed(self, step: Step, now: float) -> None:
         self.notices.append(f"{step.label}: {step.record.ack}")
+        if step.speed is not None and self.target_pending is not None:
+            self.speed_after_target, self.speed_set = step.speed, None  # refused before the target arrived
         if step.mode is None:
             return
         # What depended on this mode change cannot work: drop it, then fall back.
         self.queue = deque(s for s in self.queue if s.group != step.group)
         self.speed_set = self.target_set = None
+        self.target_pending = self.speed_after_target = None
         if self.config.on_failure == "hold" and step.mode != RoverMode.HOLD:
             self._group += 1
             self.notices.append("falling back to HOLD")
@@ -229,12 +427,30 @@ class RoverCommander:
         self.records.append(step.record)
         self.queue.append(step)
 
+    def pump(self, now: float) -> None:
+        """Send what may go now (after the mode belief settled, say)."""
+        self._pump(now)
+
     def _pump(self, now: float) -> None:
         while self.inflight is None and self.queue:
-            step = self.queue.popleft()
+            step = self.queue[0]
+            if self.mode_request is not None and self.mode_request.phase == "refused":
+                return  # what follows waits for the HEARTBEATs to settle the refused mode change
+            if step.mode is not None and not step.urgent and self.mode_unsettled_since is not None:
+                # A person may be taking over: the hand-back waits for the mode belief to settle (a
+                # threat response does not: a forged HEARTBEAT must not delay it), for mode_hold_s at most.
+                if step.held_since is None:
+                    step.held_since = now
+                if now - step.held_since < self.config.mode_hold_s:
+                    return
+            self.queue.popleft()
             self._send(step, now)
             if step.command_id is not None:
                 self.inflight = step
+            if step.mode is not None:
+                self.mode_request = ModeRequest(step)
+            if step.target is not None:
+                self.target_pending = step
 
     def _send(self, step: Step, now: float) -> None:
         self.outgoing.append(step.build(step.record.attempts))
@@ -247,7 +463,8 @@ class RoverCommander:
 
     # ------------------------------------------------------------- builders
 
-    def _command(self, label: str, command: int, *params: float, mode: int | None = None) -> Step:
+    def _command(self, label: str, command: int, *params: float, mode: int | None = None,
+                 speed: float | None = None) -> Step:
         padded = (list(params) + [0.0] * 7)[:7]
         cfg = self.config
 
@@ -256,14 +473,15 @@ class RoverCommander:
                 cfg.target_system, cfg.target_component, command, min(confirmation, 255), *padded
             )
 
-        return Step(label, build, command_id=command, mode=mode)
+        return Step(label, build, command_id=command, mode=mode, speed=speed)
 
     def _set_mode(self, mode: int) -> Step:
         return self._command(f"DO_SET_MODE {mode_name(mode)}", mavlink.MAV_CMD_DO_SET_MODE,
                              mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, float(mode), mode=int(mode))
 
     def _change_speed(self, speed: float) -> Step:
-        return self._command(f"DO_CHANGE_SPEED {speed:g}", mavlink.MAV_CMD_DO_CHANGE_SPEED, GROUND_SPEED, speed, -1.0)
+        return self._command(f"DO_CHANGE_SPEED {speed:g}", mavlink.MAV_CMD_DO_CHANGE_SPEED, GROUND_SPEED, speed, -1.0,
+                             speed=speed)
 
     def _gripper_release(self) -> Step:
         return self._command("DO_GRIPPER release", mavlink.MAV_CMD_DO_GRIPPER, 1.0, GRIPPER_RELEASE)
@@ -273,42 +491,16 @@ class RoverCommander:
         if place is None:
             return None
         cfg = self.config
+        lat, lon = degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
 
         def build(_confirmation: int):
             return mavlink.MAVLink_set_position_target_global_int_message(
                 0, cfg.target_system, cfg.target_component, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY,
-                degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg), 0.0, 0, 0, 0, 0, 0, 0, 0, 0,
+                lat, lon, 0.0, 0, 0, 0, 0, 0, 0, 0, 0,
             )
 
-        return Step(f"SET_POSITION_TARGET {target[0]:.2f},{target[1]:.2f}", build)
+        return Step(f"SET_POSITION_TARGET {target[0]:.2f},{target[1]:.2f}", build, target=(lat, lon))
 
 
-def unsupported_autopilot(status: AutopilotStatus) -> str | None:
-    """The autopilot's name if this commander's ArduPilot Rover mode numbers would be wrong for it, else None.
-
-    Mode numbers mean different things on other firmware: 4 is HOLD on Rover
-    but GUIDED on ArduCopter, and PX4 packs a main and a sub mode into
-    custom_mode. Commanding those with Rover's numbers would be unsafe.
-    """
-    if status.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and status.vehicle_type in ROVER_TYPES:
-        return None
-    autopilot = _enum_name("MAV_AUTOPILOT", status.autopilot)
-    vehicle = _enum_name("MAV_TYPE", status.vehicle_type)
-    return f"{autopilot} {vehicle}"
-
-
-FIRMWARE_NAMES = {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot", mavlink.MAV_AUTOPILOT_PX4: "PX4"}
-
-
-def _enum_name(enum: str, value: int) -> str:
-    if enum == "MAV_AUTOPILOT" and value in FIRMWARE_NAMES:
-        return FIRMWARE_NAMES[value]
-    entry = mavlink.enums[enum].get(value)
-    return entry.name.removeprefix(f"{enum}_") if entry is not None else f"{enum} {value}"
-
-
-def mode_name(mode: int | None) -> str:
-    try:
-        return RoverMode(mode).name
-    except ValueError:
-        return f"mode {mode}"
+__all__ = ["ACK_NAMES", "CommandingConfig", "RoverCommander", "ack_addressed_to", "mode_name",
+           "unsupported_autopilot"]

@@ -1,0 +1,5 @@
+"""``python -m guardian.beliefs``: print every belief's transition table."""
+
+from guardian.beliefs import tables
+
+print(tables())

@@ -1,0 +1,255 @@
+"""Where things are: home (the local frame's origin), the delivery goal and the refuges.
+
+Home. Every position guardian handles is north-east-down metres about the
+first HOME_POSITION it believes, and that origin stays put for the daemon's
+life (ArduPilot Rover moves its home while disarmed, ``Rover::update_home``,
+and on DO_SET_HOME; a moving origin would shift the goal and refuges, placed
+once, against everything placed later). A forged HOME_POSITION at start-up
+used to become that origin, and with it every own position landed far away,
+refused by the core. ArduPilot sets home where the vehicle is (at arming, or
+at its first fix), so a home is believed only when it lies within
+``max_from_home_m`` of the rover's own reported position; a report that comes
+before any own position waits for one. Later reports never move the origin:
+how far the autopilot's home is from it is reported (``moved_m``), and a report
+beyond ``max_from_home_m`` of the origin is refused.
+
+Goal and refuges. Mission and rally items come only from the autopilot,
+inside a download guardian started (guardian/mavlink/mission.py); a place
+further than ``max_from_home_m`` from home is refused with a reason, and each
+change of goal or refuges is reported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.beliefs.machine import Belief, Transition
+from guardian.config import DaemonConfig, LatLon
+from guardian.events import MissionGoal, Refuges, Vec2
+from guardian.mavlink.mission import MISSION_TYPES, MissionDownloader
+from guardian.mavlink.units import Geodetic, geodetic_from_ned, local_from_degE7, ned_from_geodetic
+
+WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
+RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
+
+MOVE_REPORT_M = 0.5  # the autopilot's home moved by less than this since the last report: not worth a record
+
+
+def horizontal_m(a: Geodetic, b: Geodetic) -> float:
+    north, east, _ = ned_from_geodetic(a, b)
+    return math.hypot(north, east)
+
+
+class HomeBelief(Belief):
+    NAME = "home"
+    INITIAL = "NONE"
+    EVENTS = ("home", "fix")
+    TABLE = (
+        Transition("NONE", "home", "no_fix_yet", "PENDING", "hold_report"),
+        Transition("NONE", "home", "near_fix", "SET", "adopt_report"),
+        Transition("NONE", "home", None, "NONE", refuse="home_far_from_rover"),
+        Transition("NONE", "fix", None, "NONE", "remember_fix"),
+        Transition("PENDING", "home", None, "PENDING", "hold_report"),
+        Transition("PENDING", "fix", "near_held", "SET", "adopt_held"),
+        Transition("PENDING", "fix", None, "NONE", "drop_held", refuse="home_far_from_rover"),
+        Transition("SET", "home", "far_from_origin", "SET", refuse="home_far_from_origin"),
+        Transition("SET", "home", None, "SET", "note_report"),
+        Transition("SET", "fix", None, "SET"),
+    )
+
+    def __init__(self, max_from_home_m: float, rejected: Counter[str] | None = None):
+        super().__init__(rejected)
+        self.max_from_home_m = max_from_home_m
+        self.origin: Geodetic | None = None
+        self.fix: Geodetic | None = None  # the rover's latest own position while home is unknown
+        self.held: Geodetic | None = None
+        self.moved_m = 0.0  # how far the autopilot's latest home is from the origin
+        self._reported_m = 0.0
+
+    # guards
+    def no_fix_yet(self, place: Geodetic, now: float) -> bool:
+        return self.fix is None
+
+    def near_fix(self, place: Geodetic, now: float) -> bool:
+        return horizontal_m(place, self.fix) <= self.max_from_home_m
+
+    def near_held(self, place: Geodetic, now: float) -> bool:
+        return horizontal_m(self.held, place) <= self.max_from_home_m
+
+    def far_from_origin(self, place: Geodetic, now: float) -> bool:
+        return horizontal_m(place, self.origin) > self.max_from_home_m
+
+    # actions
+    def hold_report(self, place: Geodetic, now: float) -> None:
+        self.held = place
+
+    def adopt_report(self, place: Geodetic, now: float) -> None:
+        self.origin = place
+        self.report("set", lat=place.lat_deg, lon=place.lon_deg, alt_m=place.alt_m, link_t=now)
+
+    def remember_fix(self, place: Geodetic, now: float) -> None:
+        self.fix = place
+
+    def adopt_held(self, place: Geodetic, now: float) -> None:
+        self.fix = place
+        self.adopt_report(self.held, now)
+
+    def drop_held(self, place: Geodetic, now: float) -> None:
+        self.fix, self.held = place, None
+
+    def note_report(self, place: Geodetic, now: float) -> None:
+        self.moved_m = horizontal_m(place, self.origin)
+        if abs(self.moved_m - self._reported_m) >= MOVE_REPORT_M:
+            self._reported_m = self.moved_m
+            self.report("moved", from_origin_m=round(self.moved_m, 2), link_t=now)
+
+
+def within_reach(place: Vec2, max_from_home_m: float) -> bool:
+    """Whether a place (north, east about home) is close enough to home to be a goal or a refuge."""
+    return math.hypot(place[0], place[1]) <= max_from_home_m
+
+
+class Places:
+    """The mission and rally downloads, and the goal and refuges placed from them about the believed home.
+
+    ``home`` is the home belief (the decoder's); ``handle(event)`` passes a
+    MissionGoal or Refuges to the core. Messages to send are returned; notices
+    (for STATUSTEXT) and records (for the decision log) wait in their lists for
+    the service.
+    """
+
+    def __init__(self, daemon: DaemonConfig, home: HomeBelief, autopilot_t: Callable[[], float | None],
+                 handle: Callable[[object], None], current: Callable[[], tuple], rejected: Counter[str]):
+        link = daemon.link
+        self.config = daemon
+        self.home = home
+        self.autopilot_t = autopilot_t
+        self.handle = handle
+        self.current = current  # () -> (goal, refuges) as the core has them
+        self.rejected = rejected
+        self.downloads = {name: MissionDownloader(kind, link.system_id, link.autopilot_component,
+                                                  own=(link.system_id, link.component_id), rejected=rejected)
+                          for name, kind in MISSION_TYPES.items()}
+        self.rally_after_mission = False
+        self.loaded: dict[str, list] = {}  # downloaded items not yet placed (no home yet)
+        self.notices: list[tuple[str, str]] = []  # (text, severity)
+        self.records: list[dict] = []
+
+    def start(self, now: float) -> list:
+        # One download at a time: the mission first, then the rally points.
+        self.rally_after_mission = True
+        return self.downloads["mission"].start(now)
+
+    def on_message(self, message, now: float) -> list:
+        out = []
+        for name, download in self.downloads.items():
+            was_active = download.active
+            out += download.on_message(message, now)
+            out += self._progress(name, was_active, now)
+        return out
+
+    def poll(self, now: float) -> list:
+        out = []
+        for name, download in self.downloads.items():
+            was_active = download.active
+            out += download.poll(now)
+            out += self._progress(name, was_active, now)
+        return out
+
+    def _progress(self, name: str, was_active: bool, now: float) -> list:
+        download = self.downloads[name]
+        if download.disturbed:
+            self.notices.append((f"{name} download contradicted; downloading it again", "warning"))
+            return download.start(now)
+        if not was_active or download.active:
+            return []
+        if download.failed:
+            self.notices.append((f"{name} download failed: {download.failed}", "warning"))
+            return []
+        self.loaded[name] = download.items
+        out = []
+        if name == "mission" and self.rally_after_mission:
+            self.rally_after_mission = False
+            out = self.downloads["rally"].start(now)
+        self.apply(now)
+        return out
+
+    def apply(self, now: float) -> None:
+        """Goal and refuges from the downloaded items; they need home to be placed, so wait for it."""
+        if self.home.origin is None:
+            return
+        if "mission" in self.loaded:
+            self._goal(self.loaded.pop("mission"), now)
+        if "rally" in self.loaded:
+            self._refuges(self.loaded.pop("rally"), now)
+
+    def _goal(self, items: list, now: float) -> None:
+        override = self.config.goal
+        waypoints = [self.from_item(i) for i in items if i.command in WAYPOINT_COMMANDS]
+        goal = self.from_latlon(override) if override is not None else next(
+            (w for w in reversed(waypoints) if w is not None), None)
+        if goal is None:
+            self.notices.append(("no delivery goal: the mission has no waypoint", "warning"))
+            return
+        if not self._near_home(goal, "goal"):
+            return
+        previous = self.current()[0]
+        if previous is not None and previous != goal:
+            self.notices.append((f"delivery goal moved to {goal[0]:.1f} m N, {goal[1]:.1f} m E of home", "warning"))
+        t = self.autopilot_t() or 0.0
+        self.handle(MissionGoal(t, goal))
+        self.records.append({"kind": "mission", "link_t": now, "goal": list(goal)})
+
+    def _refuges(self, items: list, now: float) -> None:
+        override = self.config.refuges
+        if override is not None:
+            places = [self.from_latlon(p) for p in override]
+        else:
+            places = [self.from_item(i) for i in items if i.command in RALLY_COMMANDS]
+        refuges = tuple(p for p in places if p is not None and self._near_home(p, "refuge"))
+        previous = self.current()[1]
+        if previous and previous != refuges:
+            self.notices.append((f"refuges changed: {len(refuges)} rally point(s)", "warning"))
+        t = self.autopilot_t() or 0.0
+        self.handle(Refuges(t, refuges))
+        self.records.append({"kind": "refuges", "link_t": now, "refuges": [list(r) for r in refuges]})
+
+    def _near_home(self, place: Vec2, what: str) -> bool:
+        """A goal or refuge further from home than daemon.beliefs.max_from_home_m is refused and said."""
+        limit = self.config.beliefs.max_from_home_m
+        if within_reach(place, limit):
+            return True
+        self.rejected[f"{what}_far_from_home"] += 1
+        self.notices.append((f"{what} {math.hypot(*place):.0f} m from home refused (over {limit:g} m)", "warning"))
+        return False
+
+    def from_item(self, item) -> Vec2 | None:
+        origin = self.home.origin
+        local = None if origin is None else local_from_degE7(item.x, item.y, None, origin)
+        return None if local is None else local[:2]
+
+    def from_latlon(self, place: LatLon) -> Vec2 | None:
+        origin = self.home.origin
+        if origin is None:
+            return None
+        north, east, _ = ned_from_geodetic(Geodetic(place.lat, place.lon, origin.alt_m), origin)
+        return (north, east)
+
+    def to_global(self, target: Vec2) -> Geodetic | None:
+        origin = self.home.origin
+        return None if origin is None else geodetic_from_ned(target[0], target[1], 0.0, origin)
+
+    def take_notices(self) -> list[tuple[str, str]]:
+        out, self.notices = self.notices, []
+        return out
+
+    def take_records(self) -> list[dict]:
+        out, self.records = self.records, []
+        return out
+
+
+__all__ = ["HomeBelief", "Places", "horizontal_m", "within_reach"]
