@@ -74,7 +74,7 @@ class GuardianService:
         )
         self.places = Places(daemon, self.decoder.places, lambda: self.decoder.autopilot_t,
                              lambda event: self.core.handle(event, event.t), lambda: (self.core.goal, self.core.refuges),
-                             self.rejected)
+                             self._restore_place, self.rejected)
         self.downloads = self.places.downloads
         streams = daemon.streams
         self.streams = StreamRequester(
@@ -276,6 +276,8 @@ class GuardianService:
                 # Cross-talk (the autopilot answering a ground station) or a forgery: not guardian's answer.
                 self.rejected["command_ack_for_another_system"] += 1
                 return
+            if message.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+                return  # the service's own HOME_POSITION request: the message itself is the answer
             if self.streams is not None and message.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
                 self._send(self.streams.on_ack(message))
                 self._flush_streams(now)
@@ -415,6 +417,13 @@ class GuardianService:
 
     def to_global(self, target: Vec2) -> Geodetic | None:
         return self.places.to_global(target)
+
+    def _restore_place(self, name: str, value) -> None:
+        # The core takes places as events and has no "unknown" event: a goal taken back to none is set directly.
+        if name == "mission":
+            self.core.goal = value
+        else:
+            self.core.refuges = value if value is not None else ()
 
     def collision_reports(self) -> list:
         """COLLISION (247) per threat in view (guardian/mavlink/collision.py)."""

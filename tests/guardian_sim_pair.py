@@ -4,6 +4,11 @@ h11's ConnectionPair, for the whole system: no sockets, no clock, one shared
 simulated time. Everything the autopilot sends is encoded by the sim's codec
 and parsed by the guardian; everything the guardian sends is parsed by the
 sim's codec, so both sides meet as they would on a wire.
+
+A third party can be put on the link (tests/test_attacks_beliefs.py): ``each_step(pair)``
+returns frames it sends as time passes, ``before_reply(message, pair)`` frames it
+sends in answer to what guardian sent, delivered before the autopilot's own answer
+(a forger racing the autopilot).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ GUARDIAN_CHANNEL, OPERATOR_CHANNEL = 0, 1
 
 class GuardianSimPair:
     def __init__(self, guardian: GuardianConfig, world: WorldConfig, scenario: Scenario, seed: int = 2017,
-                 options: SimOptions = SimOptions(), key: bytes | None = None):
+                 options: SimOptions = SimOptions(), key: bytes | None = None, before_reply=None):
         rng = np.random.default_rng(encounter_seed(seed, scenario.index, WORLD_KEY))
         self.autopilot = RoverAutopilot(World(world), scenario, rng, options)
         self.service = GuardianService(guardian, np.random.default_rng(0), signing_timestamp=1_000_000)
@@ -37,12 +42,14 @@ class GuardianSimPair:
         self.now = 0.0
         self.modes_seen: list[int] = []
         self.guardian_sent: list = []
+        self.each_step = None  # (pair) -> list[bytes]: a third party's frames as time passes
+        self.before_reply = before_reply  # (message, pair) -> list[bytes]: its answers, ahead of the autopilot's
         self._deliver(self.autopilot.greeting())
 
     @classmethod
     def for_set(cls, guardian: GuardianConfig, world: WorldConfig, set_index: int, seed: int = 2017,
-                key: bytes | None = None, **options):
-        return cls(guardian, world, generate(seed, set_index, world), seed, SimOptions(**options), key)
+                key: bytes | None = None, before_reply=None, **options):
+        return cls(guardian, world, generate(seed, set_index, world), seed, SimOptions(**options), key, before_reply)
 
     def _deliver(self, outs) -> None:
         """Autopilot output to the guardian (operator-only replies are dropped, as on its own link)."""
@@ -63,6 +70,9 @@ class GuardianSimPair:
             for packet in packets:
                 for item in self.codec.decode(packet):
                     self.guardian_sent.append(item)
+                    if self.before_reply is not None:
+                        for forged in self.before_reply(item, self):
+                            self.service.receive(forged, self.now)
                     replies.extend(self.autopilot.handle(item, self.now, GUARDIAN_CHANNEL))
             for out in replies:
                 if out.channel in (None, GUARDIAN_CHANNEL):
@@ -71,6 +81,9 @@ class GuardianSimPair:
     def step(self, dt: float = 0.02) -> None:
         self.now = round(self.now + dt, 6)
         self._deliver(self.autopilot.advance_to(self.now))
+        if self.each_step is not None:
+            for forged in self.each_step(self):
+                self.service.receive(forged, self.now)
         self.service.poll(self.now)
         self._from_guardian()
 

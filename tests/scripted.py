@@ -70,6 +70,7 @@ class ScriptedAutopilot:
         assert "COMMAND_LONG" in kinds(self.poll(0.0))  # REQUEST_MESSAGE for HOME_POSITION
         self.send(global_position(0, 0.0, 0.0))  # ArduPilot's home is where the rover is: guardian checks
         self.send(home_position())
+        self.send(home_position())  # guardian asks until two reports agree
         plan = mavlink.MAV_MISSION_TYPE_MISSION
         rally = mavlink.MAV_MISSION_TYPE_RALLY
         assert kinds(self.send(mavlink.MAVLink_mission_count_message(1, 191, 2, plan))) == ["MISSION_REQUEST_INT"]

@@ -77,6 +77,8 @@ def test_a_home_far_from_the_rover_is_refused_and_one_before_any_fix_waits_for_i
     home.fire("fix", HOME, 0.1)  # the rover is 5 km from that "home"
     assert home.state == "NONE" and rejected["home_far_from_rover"] == 1
     home.fire("home", HOME, 0.2)
+    assert home.origin is None  # one report: a forger's, perhaps
+    home.fire("home", HOME, 1.2)
     assert home.origin == HOME
 
 

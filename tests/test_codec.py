@@ -25,6 +25,7 @@ def decoder_with_home(**kwargs):
     decoder = TelemetryDecoder(**kwargs)
     decode(decoder, received(global_position(0, 0.0, 0.0)))  # home is believed near the rover's own position
     decode(decoder, received(home_position()))
+    decode(decoder, received(home_position()))  # ... and on two reports that agree
     decoder.rejected.clear()
     return decoder
 

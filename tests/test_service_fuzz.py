@@ -27,6 +27,7 @@ def test_random_field_values_never_break_the_service(seed, tracking):
     autopilot = senders[0]
     service.receive(bytes(heartbeat().pack(autopilot)), 0.0)
     service.receive(bytes(home_position().pack(autopilot)), 0.0)
+    service.receive(bytes(home_position().pack(autopilot)), 0.0)  # two agreeing reports: home is believed
     last_t = -math.inf
     for k in range(1500):
         now = k * 0.01

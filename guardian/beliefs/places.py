@@ -14,7 +14,8 @@ how far the autopilot's home is from it is reported (``moved_m``), and a report
 beyond ``max_from_home_m`` of the origin is refused.
 
 Goal and refuges. Mission and rally items come only from the autopilot,
-inside a download guardian started (guardian/mavlink/mission.py); a place
+inside a download guardian started, and are used only once the download has
+settled uncontradicted (guardian/mavlink/mission.py); a place
 further than ``max_from_home_m`` from home is refused with a reason, and each
 change of goal or refuges is reported.
 """
@@ -37,6 +38,7 @@ WAYPOINT_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT})
 RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 
 MOVE_REPORT_M = 0.5  # the autopilot's home moved by less than this since the last report: not worth a record
+AGREE_M = 1.0  # two home reports this close agree (the autopilot answers guardian's requests with the same)
 
 
 def horizontal_m(a: Geodetic, b: Geodetic) -> float:
@@ -49,12 +51,15 @@ class HomeBelief(Belief):
     INITIAL = "NONE"
     EVENTS = ("home", "fix")
     TABLE = (
-        Transition("NONE", "home", "no_fix_yet", "PENDING", "hold_report"),
-        Transition("NONE", "home", "near_fix", "SET", "adopt_report"),
-        Transition("NONE", "home", None, "NONE", refuse="home_far_from_rover"),
+        Transition("NONE", "home", "far_from_fix", "NONE", refuse="home_far_from_rover"),
+        Transition("NONE", "home", None, "PENDING", "hold_report"),
         Transition("NONE", "fix", None, "NONE", "remember_fix"),
-        Transition("PENDING", "home", None, "PENDING", "hold_report"),
-        Transition("PENDING", "fix", "near_held", "SET", "adopt_held"),
+        Transition("PENDING", "home", "far_from_fix", "PENDING", refuse="home_far_from_rover"),
+        Transition("PENDING", "home", "confirms_held", "SET", "adopt_report"),
+        Transition("PENDING", "home", "agrees_with_held", "PENDING", "count_report"),  # no fix yet to judge by
+        Transition("PENDING", "home", None, "PENDING", "hold_report", refuse="home_reports_disagree"),
+        Transition("PENDING", "fix", "held_confirmed_near", "SET", "adopt_held"),
+        Transition("PENDING", "fix", "near_held", "PENDING", "remember_fix"),
         Transition("PENDING", "fix", None, "NONE", "drop_held", refuse="home_far_from_rover"),
         Transition("SET", "home", "far_from_origin", "SET", refuse="home_far_from_origin"),
         Transition("SET", "home", None, "SET", "note_report"),
@@ -66,26 +71,36 @@ class HomeBelief(Belief):
         self.max_from_home_m = max_from_home_m
         self.origin: Geodetic | None = None
         self.fix: Geodetic | None = None  # the rover's latest own position while home is unknown
-        self.held: Geodetic | None = None
+        self.held: Geodetic | None = None  # a home report waiting for a second one, and for a fix
+        self.held_reports = 0
         self.moved_m = 0.0  # how far the autopilot's latest home is from the origin
         self._reported_m = 0.0
 
     # guards
-    def no_fix_yet(self, place: Geodetic, now: float) -> bool:
-        return self.fix is None
+    def far_from_fix(self, place: Geodetic, now: float) -> bool:
+        return self.fix is not None and horizontal_m(place, self.fix) > self.max_from_home_m
 
-    def near_fix(self, place: Geodetic, now: float) -> bool:
-        return horizontal_m(place, self.fix) <= self.max_from_home_m
+    def agrees_with_held(self, place: Geodetic, now: float) -> bool:
+        return horizontal_m(place, self.held) <= AGREE_M
+
+    def confirms_held(self, place: Geodetic, now: float) -> bool:
+        return self.fix is not None and self.agrees_with_held(place, now)
 
     def near_held(self, place: Geodetic, now: float) -> bool:
         return horizontal_m(self.held, place) <= self.max_from_home_m
+
+    def held_confirmed_near(self, place: Geodetic, now: float) -> bool:
+        return self.held_reports >= 2 and self.near_held(place, now)
 
     def far_from_origin(self, place: Geodetic, now: float) -> bool:
         return horizontal_m(place, self.origin) > self.max_from_home_m
 
     # actions
     def hold_report(self, place: Geodetic, now: float) -> None:
-        self.held = place
+        self.held, self.held_reports = place, 1
+
+    def count_report(self, place: Geodetic, now: float) -> None:
+        self.held_reports += 1
 
     def adopt_report(self, place: Geodetic, now: float) -> None:
         self.origin = place
@@ -123,13 +138,16 @@ class Places:
     """
 
     def __init__(self, daemon: DaemonConfig, home: HomeBelief, autopilot_t: Callable[[], float | None],
-                 handle: Callable[[object], None], current: Callable[[], tuple], rejected: Counter[str]):
+                 handle: Callable[[object], None], current: Callable[[], tuple],
+                 restore: Callable[[str, object], None], rejected: Counter[str]):
         link = daemon.link
         self.config = daemon
         self.home = home
         self.autopilot_t = autopilot_t
         self.handle = handle
         self.current = current  # () -> (goal, refuges) as the core has them
+        self.restore = restore  # (name, value): put the core's goal ("mission") or refuges ("rally") back
+        self.before: dict[str, tuple] = {}  # name -> (placed, what was there before), for taking back
         self.rejected = rejected
         self.downloads = {name: MissionDownloader(kind, link.system_id, link.autopilot_component,
                                                   own=(link.system_id, link.component_id), rejected=rejected)
@@ -145,38 +163,46 @@ class Places:
         return self.downloads["mission"].start(now)
 
     def on_message(self, message, now: float) -> list:
-        out = []
-        for name, download in self.downloads.items():
-            was_active = download.active
-            out += download.on_message(message, now)
-            out += self._progress(name, was_active, now)
-        return out
+        return self._each(lambda download: download.on_message(message, now), now)
 
     def poll(self, now: float) -> list:
+        return self._each(lambda download: download.poll(now), now)
+
+    def _each(self, feed: Callable[[MissionDownloader], list], now: float) -> list:
         out = []
         for name, download in self.downloads.items():
-            was_active = download.active
-            out += download.poll(now)
+            was_active, was_settled = download.active, download.settled
+            out += feed(download)
             out += self._progress(name, was_active, now)
+            if download.settled and not was_settled:
+                self.loaded[name] = download.items
+                self.apply(now)
         return out
 
     def _progress(self, name: str, was_active: bool, now: float) -> list:
         download = self.downloads[name]
         if download.disturbed:
-            self.notices.append((f"{name} download contradicted; downloading it again", "warning"))
+            self.notices.append((f"{name} download contradicted; taken back, downloading it again", "warning"))
+            self._take_back(name, now)
             return download.start(now)
         if not was_active or download.active:
             return []
         if download.failed:
             self.notices.append((f"{name} download failed: {download.failed}", "warning"))
             return []
-        self.loaded[name] = download.items
-        out = []
         if name == "mission" and self.rally_after_mission:
             self.rally_after_mission = False
-            out = self.downloads["rally"].start(now)
-        self.apply(now)
-        return out
+            return self.downloads["rally"].start(now)
+        return []
+
+    def _take_back(self, name: str, now: float) -> None:
+        """Undo what a contradicted download placed: the goal or refuges go back to what they were before it."""
+        before = self.before.pop(name, None)
+        if before is None:
+            return
+        self.restore(name, before[1])
+        self.records.append({"kind": "mission" if name == "mission" else "refuges", "link_t": now,
+                             "taken_back": True})
 
     def apply(self, now: float) -> None:
         """Goal and refuges from the downloaded items; they need home to be placed, so wait for it."""
@@ -198,6 +224,7 @@ class Places:
         if not self._near_home(goal, "goal"):
             return
         previous = self.current()[0]
+        self.before["mission"] = (goal, previous)
         if previous is not None and previous != goal:
             self.notices.append((f"delivery goal moved to {goal[0]:.1f} m N, {goal[1]:.1f} m E of home", "warning"))
         t = self.autopilot_t() or 0.0
@@ -212,6 +239,7 @@ class Places:
             places = [self.from_item(i) for i in items if i.command in RALLY_COMMANDS]
         refuges = tuple(p for p in places if p is not None and self._near_home(p, "refuge"))
         previous = self.current()[1]
+        self.before["rally"] = (refuges, previous)
         if previous and previous != refuges:
             self.notices.append((f"refuges changed: {len(refuges)} rally point(s)", "warning"))
         t = self.autopilot_t() or 0.0

@@ -14,9 +14,13 @@ awaited, an item only for the sequence number asked for. The autopilot
 answers each request once, so two different answers to one request mean
 someone else is answering too (a forger racing the autopilot, or crossed
 traffic): the download starts again (``conflicts``; after ``attempts`` it fails)
-and says so. That holds for ``timeout_s`` after a download completed as well, so
+and says so. That holds for ``settle_s`` after a download completed as well, so
 a forged last item that won the race is found out by the real one arriving
-after it (``disturbed``): the service then downloads again.
+after it (``disturbed``): the service then takes back what it placed from it
+and downloads again. A download is ``settled`` (its items may be used) when it
+completes; once someone has contradicted the autopilot (``wary``), only after
+``settle_s`` uncontradicted, so a forger answering every request first denies
+guardian a mission but never gives it one.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ class MissionDownloader:
     target_component: int = 1
     timeout_s: float = 1.0
     attempts: int = 3
+    settle_s: float = 0.5  # after completing, contradicted within this long: taken back, downloaded again
     own: tuple[int, int] | None = None  # (system, component) answers must be addressed to; None: any
     rejected: Counter[str] = field(default_factory=Counter)
     items: list = field(default_factory=list)
@@ -49,6 +54,8 @@ class MissionDownloader:
     done: bool = False
     failed: str | None = None
     disturbed: str | None = None  # a conflicting answer after the download completed: download again
+    settled: bool = False  # its items may be used: done (and, once wary, uncontradicted for settle_s)
+    wary: bool = False  # someone else has answered for the autopilot: settle only after settle_s
     conflicts: int = 0
     _request: object | None = None
     _sent_at: float = 0.0
@@ -57,6 +64,7 @@ class MissionDownloader:
 
     def start(self, now: float) -> list:
         self.items, self.count, self.done, self.failed, self.disturbed = [], None, False, None, None
+        self.settled = False
         self._done_at = None
         return self._ask(mavlink.MAVLink_mission_request_list_message(self.target_system, self.target_component,
                                                                       self.mission_type), now)
@@ -66,7 +74,7 @@ class MissionDownloader:
         return self._request is not None
 
     def _listening(self, now: float) -> bool:
-        return self.active or (self._done_at is not None and now - self._done_at <= self.timeout_s)
+        return self.active or (self._done_at is not None and now - self._done_at < self.settle_s)
 
     def on_message(self, message, now: float) -> list:
         if not self._listening(now) or getattr(message, "mission_type", 0) != self.mission_type:
@@ -100,6 +108,7 @@ class MissionDownloader:
     def _conflict(self, reason: str, now: float) -> list:
         self.rejected[reason] += 1
         self.conflicts += 1
+        self.wary = True
         if self.conflicts >= self.attempts:
             self._request, self._done_at = None, None
             self.failed = f"conflicting answers {self.conflicts} times (someone else answers for the autopilot)"
@@ -117,6 +126,7 @@ class MissionDownloader:
         self._request = None
         self.done = True
         self._done_at = now
+        self.settled = not self.wary
         return [mavlink.MAVLink_mission_ack_message(self.target_system, self.target_component,
                                                     mavlink.MAV_MISSION_ACCEPTED, self.mission_type)]
 
@@ -125,8 +135,8 @@ class MissionDownloader:
         return [request]
 
     def poll(self, now: float) -> list:
-        if self._done_at is not None and now - self._done_at > self.timeout_s:
-            self._done_at, self.conflicts = None, 0  # settled: no one contradicted it
+        if self._done_at is not None and now - self._done_at >= self.settle_s:
+            self._done_at, self.settled = None, True  # no one contradicted it
         if not self.active or now - self._sent_at < self.timeout_s:
             return []
         if self._tries >= self.attempts:
