@@ -5,8 +5,9 @@ ask for telemetry streams, as it always does), then :func:`readiness` reads
 what its service saw. Ready means guardian could protect the rover: the
 autopilot is one it can command, its own position arrives at the rate guardian
 asks for, home and a delivery goal are known, and the link is not degraded.
-Everything else it found (refuges, threats in view, signing, rejected input)
-is reported as notes.
+Everything else it found (refuges, threats in view, signing, what guardian
+believes about the autopilot and every input it refused, by reason) is reported
+as notes.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def readiness(service: GuardianService, seconds: float) -> dict:
     asked = [] if service.streams is None else [w for w in service.streams.watched.values() if w.asked]
     streams = {w.name: {"asked": w.asked, "answer": w.answer,
                         "last_window_hz": None if w.measured_hz is None else round(w.measured_hz, 2)} for w in asked}
-    rejected = dict(decoder.rejected) | dict(core.rejected)
+    rejected = dict(service.rejected) | dict(core.rejected)  # the beliefs', commander's and downloads' too
     for key in ("bad_data", "unknown_message_id", "unsigned_or_badly_signed", "garbage_bytes"):
         if counters[key]:
             rejected[key] = counters[key]
@@ -83,7 +84,25 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         "refuges": len(core.refuges),
         "threats": threats,
         "signing": "signed" if config.signing.key is not None else "off",
+        "beliefs": beliefs(service),
         "rejected": rejected,
+    }
+
+
+def beliefs(service: GuardianService) -> dict:
+    """What guardian believes about its autopilot, state by state (guardian/beliefs/)."""
+    decoder = service.decoder
+    battery = decoder.battery
+    mode = service.mode.believed
+    return {
+        "identity": decoder.identity.state,
+        "mode": decoder.identity.state if mode is None else
+        f"{mode_name(mode.mode)}, {'armed' if mode.armed else 'disarmed'} ({service.mode.state})",
+        "clock": f"{decoder.clock.state}, {decoder.reboots} reboot(s)",
+        "home": decoder.places.state,
+        "battery": f"{battery.state}, from {battery.source(service.polled_at or 0.0) or 'no streamed source yet'}",
+        # GUIDED targets are confirmed by it (ArduPilot: SRn_EXT_STAT); without it they are only resent.
+        "target_feedback": "POSITION_TARGET_GLOBAL_INT seen" if service.commander.feedback_seen else "none seen",
     }
 
 
@@ -104,6 +123,7 @@ def format_readiness(report: dict) -> str:
         f"refuges:   {report['refuges']} rally point(s)",
         f"threats:   {threats or 'none in view'}",
         f"signing:   {report['signing']}",
+        f"beliefs:   {'; '.join(f'{name} {value}' for name, value in report['beliefs'].items())}",
         f"rejected:  {rejected or 'nothing'}",
     ]
     if report["ready"]:

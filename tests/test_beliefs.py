@@ -105,3 +105,16 @@ def test_battery_status_becomes_the_source_only_once_it_streams():
     assert battery.source(3.8) == "BATTERY_STATUS"
     battery.observe("SYS_STATUS", 50.0, 3.9)  # the other source: not used
     assert battery.pct == 79.0
+
+
+def test_the_beliefs_settings_refuse_an_unknown_key_and_a_nonsense_value_by_name():
+    from guardian.config import ConfigError, GuardianConfig, validate
+
+    config = validate(GuardianConfig, {"daemon": {"beliefs": {"max_from_home_m": 250.0}}}, "test.toml")
+    assert config.daemon.beliefs.max_from_home_m == 250.0 and GuardianConfig().daemon.beliefs.max_from_home_m == 1000.0
+    with pytest.raises(ConfigError) as unknown:
+        validate(GuardianConfig, {"daemon": {"beliefs": {"max_from_home": 250.0}}}, "test.toml")
+    assert unknown.value.key == "daemon.beliefs.max_from_home"
+    with pytest.raises(ConfigError) as negative:
+        validate(GuardianConfig, {"daemon": {"beliefs": {"mode_confirm_s": -1}}}, "test.toml")
+    assert negative.value.key == "daemon.beliefs.mode_confirm_s"

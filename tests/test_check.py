@@ -7,6 +7,7 @@ from guardian.check import format_readiness, readiness
 from guardian.config import GuardianConfig
 from guardian.service import GuardianService
 
+from .mavlink_helpers import heartbeat as scripted_heartbeat
 from .scripted import ROVER, approach, booted
 
 
@@ -27,6 +28,17 @@ def test_a_rover_that_gives_everything_is_ready():
     assert set(report["streams_asked"]) == {"SYS_STATUS", "MISSION_CURRENT"}
     assert report["streams_hint"] == "SRn_EXT_STAT >= 1"  # both are in ArduPilot's extended-status group
     assert format_readiness(report).splitlines()[-1] == "ready:     yes (after 4 s)"
+    assert report["beliefs"]["identity"] == "LATCHED" and report["beliefs"]["mode"] == "AUTO, armed (STEADY)"
+    assert report["beliefs"]["target_feedback"] == "none seen"  # the script sends no POSITION_TARGET_GLOBAL_INT
+
+
+def test_refusals_are_listed_by_reason():
+    pilot = booted(GuardianConfig().advisory())
+    pilot.send(pilot.heartbeat())
+    pilot.send(scripted_heartbeat(mode=0))  # a forged MANUAL: not believed, counted
+    report = readiness(pilot.service, 1.0)
+    assert report["rejected"]["mode_change_unconfirmed"] == 1
+    assert "mode_change_unconfirmed 1" in format_readiness(report)
 
 
 def test_an_autopilot_guardian_cannot_command_is_not_ready():
