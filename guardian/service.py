@@ -240,7 +240,9 @@ class GuardianService:
                 self._advise(self.advisory, now, "critical")
             return  # its mode numbers mean something else: the commander must not read them
         self.mode.expected = self.commander.requested_mode
-        self.mode.heartbeat(ModeReading(status.mode, status.armed), now)
+        # Confirmation windows run on the autopilot's clock, which counts its heartbeats (a simulator
+        # run faster than real time sends them faster), not on the link's.
+        self.mode.heartbeat(ModeReading(status.mode, status.armed), self.decoder.clock.extrapolate(now))
         self._mode_settled(status, now)
 
     def _mode_settled(self, status: AutopilotStatus | None, now: float) -> None:
@@ -374,7 +376,7 @@ class GuardianService:
             self.next_home_request_at = now + HOME_REQUEST_PERIOD_S
         self._send(self.places.poll(now))
         self._flush_places(now)
-        self.mode.tick(now)
+        self.mode.tick(self.decoder.clock.extrapolate(now))
         self._mode_settled(None, now)
         self.own.fire("tick", now)
         self._check_health(now)

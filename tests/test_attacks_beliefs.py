@@ -136,6 +136,11 @@ def test_a_forged_mode_just_before_the_take_over_is_not_the_mode_handed_back(mod
     assert attack.fired and beliefs(pair, end) == baseline()[1]  # the hand-backs are all DO_SET_MODE AUTO
 
 
+def clock_learnt(pair):
+    """The clock belief has learnt the autopilot's rate (2 s after start-up; a rover's guardian runs long before)."""
+    return pair.autopilot.encounter_start is not None and pair.service.decoder.clock.rate is not None
+
+
 def own_position(pair, time_boot_ms):
     """The autopilot's own GLOBAL_POSITION_INT as it is now, with another time stamp."""
     message = pair.autopilot._global_position()
@@ -148,7 +153,7 @@ def test_forged_time_stamps_make_no_reboot_and_never_grow_the_clock_offset():
     now_ms = lambda pair: int(round(pair.now * 1000))  # noqa: E731
 
     def attack(pair):
-        if pair.autopilot.encounter_start is None or rng.random() > 0.2:
+        if not clock_learnt(pair) or rng.random() > 0.2:
             return []
         stamps = [int(rng.integers(0, 2**32)),  # random, as a fuzzer's
                   max(0, now_ms(pair) - 10_000)]  # 10 s behind: a "reboot" every time, before
@@ -162,7 +167,7 @@ def test_forged_time_stamps_make_no_reboot_and_never_grow_the_clock_offset():
 
 def test_a_forged_own_position_stamped_ahead_of_the_clock_loses_no_real_one():
     def attack(pair):  # ten times a second during the encounter, 0.2 s ahead of the autopilot's clock
-        if pair.autopilot.encounter_start is None or round(pair.now * 50) % 5:
+        if not clock_learnt(pair) or round(pair.now * 50) % 5:
             return []
         return [forged(own_position(pair, int(round(pair.now * 1000)) + 200))]
 

@@ -158,7 +158,9 @@ class TelemetryDecoder:
         if kind == "HEARTBEAT":
             if message.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
                 return []
-            if not self.identity.observe(Identity(int(message.autopilot), int(message.type)), now):
+            # The beliefs' confirmation windows run on the autopilot's clock (guardian/beliefs/clock.py).
+            if not self.identity.observe(Identity(int(message.autopilot), int(message.type)),
+                                         self.clock.extrapolate(now)):
                 return []
             armed = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             return [AutopilotStatus(int(message.custom_mode), armed, int(message.autopilot), int(message.type))]
@@ -212,7 +214,7 @@ class TelemetryDecoder:
         if not 0 <= remaining <= 100:
             self.rejected["battery_out_of_range"] += 1
             return
-        self.battery.observe(source, float(remaining), now)
+        self.battery.observe(source, float(remaining), self.clock.extrapolate(now))
 
     def _local(self, lat_e7: int, lon_e7: int, alt_mm: int, what: str) -> tuple[float, float, float] | None:
         if self.home is None:
