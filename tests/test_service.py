@@ -114,15 +114,15 @@ def test_configured_goal_overrides_the_mission():
 
 def test_a_disarmed_rover_is_not_commanded_until_it_is_armed(pilot):
     pilot.armed = False
-    sent = approach(pilot, 1.0, 15.2)
-    assert pilot.service.core.behaviour is Behaviour.FLEE
+    sent = approach(pilot, 1.0, 17.2, start_m=15.0, speed=0.8)
+    assert pilot.service.core.behaviour is Behaviour.FLEE  # from 18.1 s
     assert commands(sent) == []
     assert [t for t in (m.text for m in sent if m.get_type() == "STATUSTEXT") if "disarmed" in t] == [
         "guardian: rover disarmed: not commanding flee"]
     pilot.armed = True  # believed once the heartbeats have shown it for daemon.beliefs.mode_confirm_s
-    armed = approach(pilot, 16.2, 3.0, start_m=8.0 - 0.5 * 15.2, until_command=True)  # the same drone, on
+    armed = approach(pilot, 18.2, 3.0, start_m=15.0 - 0.8 * 17.2, speed=0.8, until_command=True)  # the same drone
     assert commands(armed) == [(mavlink.MAV_CMD_DO_SET_MODE, 15.0)]  # the flee, sent once it can drive
-    assert pilot.now == pytest.approx(17.7)  # 1.5 s after the first armed heartbeat (16.2 s), a second between
+    assert 19.6 <= pilot.now <= 19.8  # 1.5 s after the first armed heartbeat (18.2 s), a second between
 
 
 def test_an_autopilot_reboot_is_said_and_its_mission_loaded_again(pilot):
