@@ -2,7 +2,7 @@
 
 Every good record of the .tlog goes, in file order, to a fresh GuardianService
 with ``now`` = the record's timestamp, exactly as the daemon fed it live; time
-passes in POLL_PERIOD_S steps of the log's clock, as the daemon's timer did.
+passes at the daemon's poll instants (guardian/polling.py), on the log's clock.
 What the guardian sent (its own packets in the log) is not fed back. The
 result is the decision log the guardian would have written with this
 configuration, plus what the reader had to skip.
@@ -19,7 +19,8 @@ from guardian.config import GuardianConfig
 from guardian.logs.decisions import read_decisions
 from guardian.logs.tlog import Skipped, TlogReader
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS
-from guardian.service import POLL_PERIOD_S, GuardianService
+from guardian.polling import PollSchedule
+from guardian.service import GuardianService
 
 
 
@@ -68,24 +69,16 @@ def recorded_config(log_dir: Path) -> tuple[GuardianConfig, int] | None:
     return None
 
 
-#: A gap between records longer than this is replayed as one step of time, not polled through every
-#: POLL_PERIOD_S: a live guardian logs its own heartbeat every second, so only a foreign or damaged log has one.
-MAX_POLLED_GAP_S = 60.0
-
-
 def replay(data: bytes, config: GuardianConfig, seed: int = 0) -> ReplayResult:
     service = GuardianService(config, np.random.default_rng(seed))
     guardian = (config.daemon.link.system_id, config.daemon.link.component_id)
     reader = TlogReader(data, decode=WANTED_MESSAGE_IDS)
     result = ReplayResult()
-    next_poll: float | None = None
+    polls = PollSchedule()
     for record in reader:
         now = record.timestamp_us / 1e6
-        if next_poll is None or now - next_poll > MAX_POLLED_GAP_S:
-            next_poll = now  # a long silence in the log (no live daemon leaves one): time passes in one step
-        while next_poll <= now:  # the daemon's timer, on the log's clock
-            service.poll(next_poll)
-            next_poll += POLL_PERIOD_S
+        for instant in polls.due(record.timestamp_us):  # the daemon's timer, on the log's clock
+            service.poll(instant)
         if (record.system, record.component) != guardian:
             result.messages += 1
             if record.message is not None:

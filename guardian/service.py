@@ -29,13 +29,14 @@ from guardian.mavlink.commander import CommandingConfig, RoverCommander, ack_add
 from guardian.mavlink.links import open_links
 from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic
+from guardian.polling import POLL_PERIOD_US
 
 SEVERITY = {"critical": mavlink.MAV_SEVERITY_CRITICAL, "warning": mavlink.MAV_SEVERITY_WARNING,
             "notice": mavlink.MAV_SEVERITY_NOTICE, "info": mavlink.MAV_SEVERITY_INFO}
 STATUSTEXT_LEN = 50
 HOME_REQUEST_PERIOD_S = 1.0
 #: How often the shell lets time pass (poll); replay steps the log's clock by the same period.
-POLL_PERIOD_S = 0.1
+POLL_PERIOD_S = POLL_PERIOD_US / 1e6
 MAX_EXTRAPOLATION_S = 0.5
 
 

@@ -53,9 +53,13 @@ def test_each_link_has_its_own_framer_so_every_autopilot_packet_survives():
     pilot = booted(GuardianConfig(), seed=1)
     service = pilot.service
     own_before = service.counters["own_states"]
-    stream = b"".join(positions(50))
+    packets = positions(50)
+    stream, size = b"".join(packets), len(packets[0])
+    read = 0
     for role, data in interleaved(stream, 17):
-        service.receive(data, 10.0, link=role, datagram=role == "threats")
+        read += len(data) if role == "autopilot" else 0
+        # The link's clock keeps pace with the stamps (10 Hz from 10 s), as the clock belief expects.
+        service.receive(data, 10.0 + 0.1 * read / size, link=role, datagram=role == "threats")
     assert service.counters["own_states"] - own_before == 50
     assert service.links["threats"].received == len(range(0, len(stream), 17))  # every datagram, too
     assert service.counters["refused_by_link_role"] == 0 and service.counters["bad_data"] == 0

@@ -33,6 +33,7 @@ from guardian.logs.tlog import TlogWriter
 from guardian.mavlink.framing import header_ids
 from guardian.mavlink.links import LinkRole
 from guardian.mavlink.signing import signing_timestamp
+from guardian.polling import PollSchedule
 from guardian.service import POLL_PERIOD_S, GuardianService
 
 log = logging.getLogger("guardian.daemon")
@@ -66,6 +67,7 @@ class Daemon:
         self.tlog: TlogWriter | None = None
         self.decisions: DecisionLog | None = None
         self.stopping: asyncio.Event | None = None
+        self.polls = PollSchedule()
 
     # ------------------------------------------------------------- wiring
 
@@ -92,6 +94,7 @@ class Daemon:
     def _received(self, role: str, data: bytes) -> None:
         try:
             stamp = self._stamp_us()
+            self._poll(stamp)  # what was due first, as replay will order it
             link = self.links[role]
             packets = self.service.receive(data, stamp / 1e6, link=role, datagram=link.datagrams)
             if self.tlog is not None:
@@ -104,10 +107,11 @@ class Daemon:
         except Exception as error:  # a broken handler must not be silently swallowed by the loop
             self._fail(error)
 
-    def _flush(self) -> None:
+    def _flush(self, stamp: int | None = None) -> None:
+        """Sends and logs what the service has to send; ``stamp``: log it at that time (the .tlog never goes back)."""
         outgoing = self.service.take_outgoing()
         if outgoing:
-            stamp = self._stamp_us()
+            stamp = self._stamp_us() if stamp is None else stamp
             autopilot = self.links[LinkRole.AUTOPILOT.value]
             for packet in outgoing:
                 autopilot.send(packet)
@@ -117,6 +121,12 @@ class Daemon:
         if self.decisions is not None:
             for record in records:
                 self.decisions.write(record)
+
+    def _poll(self, stamp_us: int) -> None:
+        """Every poll instant due by ``stamp_us`` (guardian/polling.py: the grid replay polls on too)."""
+        for instant in self.polls.due(stamp_us):
+            self.service.poll(instant)
+            self._flush(stamp_us)  # not later than a packet about to be logged at stamp_us
 
     def _record(self, record: dict) -> None:
         if self.decisions is not None:
@@ -143,8 +153,7 @@ class Daemon:
                 log.info("guardian %s link on %s", role, link.endpoint)
             while not self.stopping.is_set():
                 try:
-                    self.service.poll(self._now())
-                    self._flush()
+                    self._poll(self._stamp_us())
                 except Exception as error:
                     self._fail(error)
                     break
@@ -169,8 +178,7 @@ class Daemon:
         deadline = time.monotonic() + commands.ack_timeout_s * (commands.ack_attempts + 1)
         while (commander.inflight is not None or commander.queue) and time.monotonic() < deadline:
             await asyncio.sleep(POLL_PERIOD_S)
-            self.service.poll(self._now())
-            self._flush()
+            self._poll(self._stamp_us())
 
     def _close(self) -> None:
         for link in self.links.values():
