@@ -29,47 +29,50 @@ def main() -> None:
 @click.option("--trace", "traces", type=click.IntRange(min=0), multiple=True,
               help="Also write the decision log of initial set K, every mode and configuration (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--dask", "dask", metavar="local[:N]|tcp://HOST:PORT", default=None,
+              help="Run on Dask: a local cluster of N worker processes [default N: all cores], or the running "
+                   "scheduler at this address (dask scheduler / dask worker). Same files as the process pool.")
 def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, seed: int | None,
-             traces: tuple[int, ...], quiet: bool) -> None:
+             traces: tuple[int, ...], quiet: bool, dask: str | None) -> None:
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
     from guardian.plots import plot_campaign, plot_encounter
-    from sim.campaign import (
-        default_workers, load_campaigns, run_campaign, run_encounter, specs, write_outputs, write_trace,
-        write_variant_outputs,
-    )
+    from sim.campaign import load_campaigns, run_encounter, specs, variants_summary, write_trace
+    from sim.executors import ExecutorError, open_executor, stream_campaign
     from sim.metrics import PAPER_TABLES, format_efficacy, format_tables
 
     try:
         plans = load_campaigns(config_path, sets=sets, seed=seed)
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
-    workers = workers or default_workers()
+    if dask is not None and workers is not None:
+        raise click.UsageError("--workers and --dask exclude each other (local:N sets a local cluster's workers)")
     total = sum(len(specs(plan)) for plan in plans)
-    runs = []
-    with tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
-        for plan in plans:
-            results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
-            runs.append((plan, results, wall_s))
-    if len(runs) == 1 and runs[0][0].variant is None:  # a plain campaign: the files as they always were
-        plan, results, wall_s = runs[0]
-        data = write_outputs(plan, results, wall_s, workers, out)
-        summaries = [data]
-        written = str(out / "encounters.csv")
-    else:  # [campaign.variants]: one set of tables per variant
-        data = write_variant_outputs(runs, workers, out)
-        summaries = list(data["variants"].values())
-        written = ", ".join(str(out / f"encounters-{plan.variant}.csv") for plan, _, _ in runs)
-    for (plan, _, _), summary in zip(runs, summaries):
+    plain = len(plans) == 1 and plans[0].variant is None  # a plain campaign: the files as they always were
+    csv_names = ["encounters.csv"] if plain else [f"encounters-{plan.variant}.csv" for plan in plans]
+    try:
+        executor = open_executor(dask, workers)
+    except ExecutorError as error:
+        raise click.ClickException(str(error)) from None
+    with executor, tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
+        out.mkdir(parents=True, exist_ok=True)
+        runs = [stream_campaign(plan, executor, out / name, bar.update) for plan, name in zip(plans, csv_names)]
+    workers = executor.workers
+    summaries = [run.summary(workers) for run in runs]
+    data = summaries[0] if plain else variants_summary(plans[0], {p.variant: s for p, s in zip(plans, summaries)},
+                                                       workers)
+    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+    written = ", ".join(str(out / name) for name in csv_names)
+    for plan, summary in zip(plans, summaries):
         if plan.variant is not None:
             click.echo(f"== variant {plan.variant} ==")
         click.echo(format_tables(summary["tables"]))
         click.echo(format_efficacy(summary["tables"]))
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
-               f"with {workers} worker(s); paper numbers are out of 150 sets.")
+               f"with {executor.description}; paper numbers are out of 150 sets.")
     click.echo(f"wrote {written} and {out / 'summary.json'}")
-    for (plan, _, _), summary in zip(runs, summaries):
+    for plan, summary in zip(plans, summaries):
         suffix = "" if plan.variant is None else f"-{plan.variant}"
         click.echo(f"plot: {plot_campaign(summary, out / f'campaign{suffix}.png', PAPER_TABLES)}")
         for set_index in traces:

@@ -389,28 +389,36 @@ def write_csv(results: list[EncounterResult], path: Path) -> None:
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_FIELDS)
-        for r in results:
-            firsts = [("" if name not in r.triggered else f"{r.triggered[name]:.1f}") for name in RESPONSES]
-            writer.writerow([
-                r.set_index, r.mode, r.configuration, r.outcome, f"{r.end_time_s:.1f}",
-                f"{r.final_distance_m:.3f}", f"{r.min_distance_m:.3f}",
-                ";".join(name for name in RESPONSES if name in r.triggered), r.behaviour_changes,
-                *firsts, int(r.parcel_released), int(r.parcel_taken),
-                "" if r.escapable is None else int(r.escapable),
-            ])
+        writer.writerows(csv_row(r) for r in results)
+
+
+def csv_row(r: EncounterResult) -> list:
+    """One encounter as a row of encounters.csv (CSV_FIELDS)."""
+    firsts = [("" if name not in r.triggered else f"{r.triggered[name]:.1f}") for name in RESPONSES]
+    return [
+        r.set_index, r.mode, r.configuration, r.outcome, f"{r.end_time_s:.1f}",
+        f"{r.final_distance_m:.3f}", f"{r.min_distance_m:.3f}",
+        ";".join(name for name in RESPONSES if name in r.triggered), r.behaviour_changes,
+        *firsts, int(r.parcel_released), int(r.parcel_taken),
+        "" if r.escapable is None else int(r.escapable),
+    ]
 
 
 def summary(campaign: Campaign, results: list[EncounterResult], wall_s: float, workers: int) -> dict:
-    sim_s = sum(r.end_time_s for r in results)
+    return summary_of(campaign, tables(results), len(results), sum(r.end_time_s for r in results), wall_s, workers)
+
+
+def summary_of(campaign: Campaign, counts: dict, encounters: int, sim_s: float, wall_s: float, workers: int) -> dict:
+    """summary.json from the campaign's tables and totals (sim/executors.py streams them, keeping no results)."""
     return {
-        "encounters": len(results),
+        "encounters": encounters,
         "wall_s": round(wall_s, 3),
         "sim_s": round(sim_s, 1),
         "workers": workers,
         "seed": campaign.seed,
         "sets": campaign.sets,
         "source": campaign.source,
-        "tables": tables(results),
+        "tables": counts,
     }
 
 
@@ -432,8 +440,14 @@ def write_variant_outputs(
     for campaign, results, wall_s in runs:
         write_csv(results, out / f"encounters-{campaign.variant}.csv")
         variants[campaign.variant] = summary(campaign, results, wall_s, workers)
-    first = runs[0][0]
-    data = {
+    data = variants_summary(runs[0][0], variants, workers)
+    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+    return data
+
+
+def variants_summary(first: Campaign, variants: dict[str, dict], workers: int) -> dict:
+    """One summary.json for several variants: their totals, and each variant's own summary."""
+    return {
         "encounters": sum(v["encounters"] for v in variants.values()),
         "wall_s": round(sum(v["wall_s"] for v in variants.values()), 3),
         "sim_s": round(sum(v["sim_s"] for v in variants.values()), 1),
@@ -442,5 +456,3 @@ def write_variant_outputs(
         "sets": first.sets,
         "variants": variants,
     }
-    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
-    return data

@@ -68,49 +68,117 @@ CLEAR_DISTANCE_M = 5.0
 def tables(results: Iterable[EncounterResult]) -> dict:
     """Table 2 and Table 3 counts per mode and configuration, in the summary.json shape."""
     cells: dict[str, dict[str, dict[int, EncounterResult]]] = {}
+    tally = TableTally()
     for result in results:
         cells.setdefault(result.mode, {}).setdefault(result.configuration, {})[result.set_index] = result
-    out: dict = {}
+        tally.declare(result.mode, result.configuration)  # cells in the order they first appear
+    by_set: dict[tuple[str, int], list[EncounterResult]] = {}
     for mode, by_config in cells.items():
-        baseline = by_config.get(BASELINE)
-        out[mode] = {name: _cell(runs, baseline if name != BASELINE else None) for name, runs in by_config.items()}
-    return out
+        for runs in by_config.values():
+            for set_index, result in runs.items():
+                by_set.setdefault((mode, set_index), []).append(result)
+    for group in by_set.values():
+        tally.add_set(group)
+    return tally.tables()
 
 
-def _cell(runs: dict[int, EncounterResult], baseline: dict[int, EncounterResult] | None) -> dict:
-    outcomes = [r.outcome for r in runs.values()]
-    cell: dict = {
-        "encounters": len(runs),
-        "goal_reached": outcomes.count("goal"),
-        "captured": outcomes.count("captured"),
-        "inconclusive": outcomes.count("timeout"),
+@dataclass(slots=True)
+class _CellTally:
+    encounters: int = 0
+    goal_reached: int = 0
+    captured: int = 0
+    inconclusive: int = 0
+    oracle_missing: bool = False  # some encounter carried no oracle verdict
+    captured_escapable: int = 0
+    clear_delivery_s: list[float] = field(default_factory=list)
+    behaviour_changes: int = 0
+    triggered: dict[str, int] = field(default_factory=lambda: dict.fromkeys((*RESPONSES, "none"), 0))
+    distance_increased: list[int] = field(default_factory=lambda: [0, 0])
+    relative_success: list[int] = field(default_factory=lambda: [0, 0])
+    relative_failure: list[int] = field(default_factory=lambda: [0, 0])
+
+
+class TableTally:
+    """Table 2 and Table 3 built up one initial set at a time, so that a campaign's summary does not
+    need its encounters kept: what it holds grows with the number of cells, not of encounters (but
+    for one float per clear delivery, which the median needs)."""
+
+    def __init__(self) -> None:
+        self._cells: dict[str, dict[str, _CellTally]] = {}
+
+    def declare(self, mode: str, configuration: str) -> _CellTally:
+        return self._cells.setdefault(mode, {}).setdefault(configuration, _CellTally())
+
+    def add_set(self, results: Iterable[EncounterResult]) -> None:
+        """Every configuration's result on one initial set and mode (paired with the baseline's there)."""
+        results = list(results)
+        baseline = next((r for r in results if r.configuration == BASELINE), None)
+        for r in results:
+            cell = self.declare(r.mode, r.configuration)
+            cell.encounters += 1
+            if r.outcome == "goal":
+                cell.goal_reached += 1
+            elif r.outcome == "captured":
+                cell.captured += 1
+            elif r.outcome == "timeout":
+                cell.inconclusive += 1
+            if r.escapable is None:
+                cell.oracle_missing = True
+            elif r.outcome == "captured" and r.escapable:
+                cell.captured_escapable += 1
+            if r.outcome == "goal" and r.min_distance_m > CLEAR_DISTANCE_M:
+                cell.clear_delivery_s.append(r.end_time_s)
+            cell.behaviour_changes += r.behaviour_changes
+            for name in RESPONSES:
+                if name in r.triggered:
+                    cell.triggered[name] += 1
+            if not r.triggered:
+                cell.triggered["none"] += 1
+            if baseline is None or r.configuration == BASELINE:
+                continue
+            if r.outcome != "captured":
+                cell.distance_increased[1] += 1
+                cell.distance_increased[0] += r.final_distance_m > baseline.final_distance_m
+            if baseline.outcome == "captured":
+                cell.relative_success[1] += 1
+                cell.relative_success[0] += r.outcome == "goal"
+            if baseline.outcome == "goal":
+                cell.relative_failure[1] += 1
+                cell.relative_failure[0] += r.outcome == "captured"
+
+    def tables(self) -> dict:
+        """The summary.json shape (as :func:`tables` of all the encounters added)."""
+        out: dict = {}
+        for mode, by_config in self._cells.items():
+            paired = BASELINE in by_config
+            out[mode] = {name: _cell(cell, paired and name != BASELINE) for name, cell in by_config.items()}
+        return out
+
+
+def _cell(tally: _CellTally, paired: bool) -> dict:
+    times = tally.clear_delivery_s
+    return {
+        "encounters": tally.encounters,
+        "goal_reached": tally.goal_reached,
+        "captured": tally.captured,
+        "inconclusive": tally.inconclusive,
         # Captures where some open-loop policy survived (sim/oracle.py); None when the oracle did not run.
-        "captured_escapable": None if any(r.escapable is None for r in runs.values()) else sum(
-            1 for r in runs.values() if r.outcome == "captured" and r.escapable),
-        "median_clear_delivery_s": median_clear_delivery(runs.values()),
-        "mean_behaviour_changes": round(sum(r.behaviour_changes for r in runs.values()) / max(1, len(runs)), 2),
-        "distance_increased": None,
-        "relative_success": None,
-        "relative_failure": None,
+        "captured_escapable": None if tally.oracle_missing else tally.captured_escapable,
+        "median_clear_delivery_s": _median(times),
+        "mean_behaviour_changes": round(tally.behaviour_changes / max(1, tally.encounters), 2),
+        "distance_increased": list(tally.distance_increased) if paired else None,
+        "relative_success": list(tally.relative_success) if paired else None,
+        "relative_failure": list(tally.relative_failure) if paired else None,
+        "triggered": dict(tally.triggered),
     }
-    triggered = {name: sum(1 for r in runs.values() if name in r.triggered) for name in RESPONSES}
-    triggered["none"] = sum(1 for r in runs.values() if not r.triggered)
-    cell["triggered"] = triggered
-    if baseline is None:
-        return cell
-    paired = [(r, baseline[k]) for k, r in runs.items() if k in baseline]
-    not_captured = [(r, c) for r, c in paired if r.outcome != "captured"]
-    cell["distance_increased"] = [sum(1 for r, c in not_captured if r.final_distance_m > c.final_distance_m), len(not_captured)]
-    captured_under_c = [(r, c) for r, c in paired if c.outcome == "captured"]
-    cell["relative_success"] = [sum(1 for r, _ in captured_under_c if r.outcome == "goal"), len(captured_under_c)]
-    goal_under_c = [(r, c) for r, c in paired if c.outcome == "goal"]
-    cell["relative_failure"] = [sum(1 for r, _ in goal_under_c if r.outcome == "captured"), len(goal_under_c)]
-    return cell
 
 
 def median_clear_delivery(runs: Iterable[EncounterResult]) -> float | None:
     """Median end time of the encounters that reached the goal with no threat ever within CLEAR_DISTANCE_M."""
-    times = [r.end_time_s for r in runs if r.outcome == "goal" and r.min_distance_m > CLEAR_DISTANCE_M]
+    return _median([r.end_time_s for r in runs if r.outcome == "goal" and r.min_distance_m > CLEAR_DISTANCE_M])
+
+
+def _median(times: list[float]) -> float | None:
     return round(statistics.median(times), 2) if times else None
 
 
