@@ -12,7 +12,7 @@ from guardian.config import ConfigError
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="guardian")
+@click.version_option(package_name="rover-guardian")
 def main() -> None:
     """Risk-triggered self-preservation for autonomous ground rovers."""
 
@@ -42,8 +42,10 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     from sim.executors import ExecutorError, open_executor, stream_campaign
     from sim.metrics import PAPER_TABLES, format_efficacy, format_tables
 
+    from guardian.resources import shipped_file
+
     try:
-        plans = load_campaigns(config_path, sets=sets, seed=seed)
+        plans = load_campaigns(shipped_file(config_path), sets=sets, seed=seed)
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
     if dask is not None and workers is not None:
@@ -90,7 +92,8 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
               help="The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:..., serial:DEV:BAUD.")
 @click.option("--threats", metavar="URL", default=None, help="A second link that carries threat sources.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A preset (TOML); its [world] section, if any, is ignored.")
+              help="A preset (TOML), or the name of a shipped one (guardian, paper-fixed, rover, ...); "
+                   "its [world] section, if any, is ignored.")
 @click.option("--configuration", type=click.Choice(["A", "B", "C"]), default=None,
               help="Restrict the trigger to the paper's configuration A, B or C.")
 @click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -156,9 +159,10 @@ def check(connect: str, threats: str | None, config_path: Path | None, seconds: 
 
 def _load_guardian_config(config_path: Path | None, configuration: str | None):
     from guardian.config import GuardianConfig, load_config
+    from guardian.resources import shipped_file
 
     try:
-        config = load_config(config_path)[0] if config_path else GuardianConfig()
+        config = load_config(shipped_file(config_path))[0] if config_path else GuardianConfig()
         return config.with_configuration(configuration) if configuration else config
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
@@ -190,7 +194,9 @@ def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path |
     """
     from guardian.demo import DEMO_SET, DEMO_WORLD, GUARDIAN_PRESET, PAPER_PRESET, PAPER_SET, DemoError, DemoPlan, \
         format_summary, run_demo
+    from guardian.resources import shipped_file
 
+    world = world and shipped_file(world)  # a shipped campaign's world by name, e.g. efficacy/pair
     if config == "guardian":
         plan = DemoPlan(preset=GUARDIAN_PRESET, configuration=None, world=world or DEMO_WORLD,
                         set_index=DEMO_SET if set_index is None else set_index)
@@ -198,7 +204,7 @@ def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path |
         plan = DemoPlan(preset=PAPER_PRESET, configuration=config, world=world,
                         set_index=PAPER_SET if set_index is None else set_index)
     else:
-        plan = DemoPlan(preset=Path(config).resolve(), configuration=None, world=world,
+        plan = DemoPlan(preset=shipped_file(config).resolve(), configuration=None, world=world,
                         set_index=PAPER_SET if set_index is None else set_index)
         _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
     plan.seed, plan.mode, plan.speed, plan.out = seed, mode, speed, out

@@ -25,8 +25,11 @@ from pathlib import Path
 
 from guardian.logs.decisions import read_decisions
 from guardian.replay import behaviour_changes
+from guardian.resources import config_root
 
-ROOT = Path(__file__).resolve().parents[1]
+#: Where the guardian package lives: the children import it from here whether it runs from a
+#: checkout (not installed) or a wheel.
+PACKAGE_PARENT = Path(__file__).resolve().parents[1]
 OPERATOR_SYSTEM = 255
 READY_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 10.0
@@ -40,11 +43,11 @@ class DemoError(RuntimeError):
 
 #: What ``guardian demo`` plays with no options: guardian's own preset in the efficacy suite's "fast"
 #: world, on a set (9 of the tuning seed) that doing nothing loses: C is caught at 20 s.
-GUARDIAN_PRESET = ROOT / "config" / "guardian.toml"
-DEMO_WORLD = ROOT / "config" / "campaigns" / "efficacy" / "fast.toml"
+GUARDIAN_PRESET = config_root() / "guardian.toml"
+DEMO_WORLD = config_root() / "campaigns" / "efficacy" / "fast.toml"
 DEMO_SET = 9
 #: ``--config A|B|C``: the paper's configurations in the paper's world, as before.
-PAPER_PRESET = ROOT / "config" / "paper-2017.toml"
+PAPER_PRESET = config_root() / "paper-2017.toml"
 PAPER_SET = 7
 
 
@@ -82,7 +85,9 @@ class Processes:
     started: list[subprocess.Popen] = field(default_factory=list)
 
     def start(self, args: list[str], **kwargs) -> subprocess.Popen:
-        process = subprocess.Popen([sys.executable, "-m", "guardian.cli", *args], cwd=ROOT, **kwargs)
+        path = os.pathsep.join(filter(None, (str(PACKAGE_PARENT), os.environ.get("PYTHONPATH"))))
+        process = subprocess.Popen([sys.executable, "-m", "guardian.cli", *args], env={**os.environ, "PYTHONPATH": path},
+                                   **kwargs)
         self.started.append(process)
         return process
 
@@ -150,6 +155,7 @@ def start_delivery(port: int, timeout: float = 10.0) -> None:
 
 
 def run_demo(plan: DemoPlan) -> dict:
+    plan.out = plan.out.resolve()  # the children are handed it by path
     plan.out.mkdir(parents=True, exist_ok=True)
     for stale in ("guardian.tlog", "decisions.jsonl"):
         (plan.out / stale).unlink(missing_ok=True)
