@@ -88,6 +88,41 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
 
 
 @main.command()
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="A tune file (config/tune/), or the name of a shipped one (tune/guardian-efficacy).")
+@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Trials to add to the study (a stored study resumes: its trials count towards the best).")
+@click.option("--storage", "storage_url", metavar="URL", default=None,
+              help="An Optuna storage URL, e.g. postgresql://user:pass@host/db for a study shared by many "
+                   "machines [default: sqlite:///OUT/study.db].")
+@click.option("--dask", "dask", metavar="local[:N]|tcp://HOST:PORT", default=None,
+              help="Run the trials' encounters on Dask, one trial per worker at a time.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Without --dask: worker processes for each trial's encounters [default: all cores].")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where best.toml, trials.csv, history.png and held_out.json go [default: runs/tune/NAME].")
+def tune(config_path: Path, trials: int, storage_url: str | None, dask: str | None, workers: int | None,
+         out: Path | None) -> None:
+    """Tune a preset's parameters with Optuna on campaigns; compare the best with the base on a held-out seed."""
+    from guardian.resources import shipped_file
+    from sim.executors import ExecutorError, open_executor
+    from sim.tuning.spec import load_tune
+    from sim.tuning.study import TuneError, tune as run_tune
+
+    try:
+        plan = load_tune(shipped_file(config_path))
+    except ConfigError as error:
+        raise click.ClickException(str(error)) from None
+    if dask is not None and workers is not None:
+        raise click.UsageError("--workers and --dask exclude each other (local:N sets a local cluster's workers)")
+    try:
+        with open_executor(dask, workers) as executor:
+            run_tune(plan, trials, storage_url, executor, out or Path("runs/tune") / plan.name, click.echo)
+    except (ExecutorError, TuneError) as error:
+        raise click.ClickException(str(error)) from None
+
+
+@main.command()
 @click.option("--connect", required=True, metavar="URL",
               help="The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:..., serial:DEV:BAUD.")
 @click.option("--threats", metavar="URL", default=None, help="A second link that carries threat sources.")
