@@ -55,6 +55,9 @@ def test_a_study_writes_its_outputs_and_resumes_in_the_same_storage(tmp_path):
     rows = list(csv.DictReader((out / "trials.csv").open()))
     assert [row["trial"] for row in rows] == ["0", "1", "2"] and all(row["state"] == "COMPLETE" for row in rows)
     assert (out / "history.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # trial 0 is the base preset's own point (config/guardian.toml), the search starts from it
+    assert (rows[0]["trigger.thresholds.evade"], rows[0]["behaviours.evade.safe_separation_m"],
+            rows[0]["risk.closing.rover_motion"]) == ("20", "2.0", "still")
 
     # The best preset extends the base and names only the tuned keys, with the best trial's values.
     written = tomllib.loads((out / "best.toml").read_text())

@@ -58,6 +58,16 @@ class Dimension:
     step: float | None = None
     choices: tuple[Any, ...] = ()
 
+    def holds(self, value: Any) -> bool:
+        """Whether ``value`` is a point of this dimension (the base preset's, to start the study from)."""
+        if self.kind == "choice":
+            return value in self.choices
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        if self.kind == "int" and not float(value).is_integer():
+            return False
+        return self.low <= value <= self.high
+
     def ends(self) -> tuple[Any, ...]:
         """The values a trial could draw at the edges (each must be a valid preset value)."""
         if self.kind == "choice":
@@ -102,6 +112,19 @@ class TunePlan:
     delivery_weight: float
     sampler_seed: int | None
     space: dict[str, Dimension]
+
+    def base_point(self) -> dict[str, Any] | None:
+        """The base preset's own values of the tuned keys, if each lies in the space; else None."""
+        defaults = self.base_config.model_dump()
+        point = {}
+        for key, dimension in self.space.items():
+            value = defaults
+            for part in key.split("."):
+                value = value[part]
+            if not dimension.holds(value):
+                return None
+            point[key] = int(value) if dimension.kind == "int" else value
+        return point
 
     def trial_campaigns(self, overrides: dict[str, Any]) -> list[Campaign]:
         """The training campaigns with the tuned configuration's preset changed by ``overrides``."""

@@ -262,6 +262,15 @@ def tune(plan: TunePlan, trials: int, storage_url: str | None, executor: PoolExe
     parallel = executor.workers if isinstance(executor, DaskExecutor) else 1
     echo(f"study '{plan.name}': {before} trial(s) stored; {trials} more on {executor.description}"
          f"{f', {parallel} at a time' if parallel > 1 else ''}")
+    if before == 0:
+        # The first trial is the base preset itself, so the study's best is never worse than it on
+        # the training sets, and the trials table shows what the search gained.
+        point = plan.base_point()
+        if point is not None:
+            study.enqueue_trial(point)
+            echo("trial 0 is the base preset")
+        else:
+            echo("the base preset's values are not all in the space: every trial is sampled")
     optimise(plan, study, trials, executor, parallel, echo)
     best = best_trial(plan, study)
     (out / "best.toml").write_text(best_preset_toml(plan, best, out))
