@@ -87,7 +87,7 @@ class TuneSection(Frozen):
     held_out_seed: int = Field(ge=0)  # the best and the base presets are compared on it, never trained on
     held_out_sets: int = Field(ge=1, le=1_000_000)
     objective: Objective = "weighted"  # weighted: escapable + delivery_weight * delivery; pareto: both
-    # Weight on the median clear-path delivery time (s): what false alarms cost the task.
+    # Weight on the median clear-path delivery time (s) of all campaigns pooled: what false alarms cost the task.
     delivery_weight: float = Field(0.05, ge=0)
     sampler_seed: int | None = 0  # Optuna's TPE sampler; None: a fresh seed each run
     space: dict[str, dict[str, Any]] = Field(min_length=1)  # dotted preset key -> Dimension

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import statistics
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from typing import Any, Callable
 from guardian.config import ConfigError
 from sim.campaign import Campaign
 from sim.executors import DaskExecutor, PoolExecutor, StreamedRun, stream_campaign
+from sim.metrics import CLEAR_DISTANCE_M, EncounterResult, median_clear_delivery
 from sim.tuning.spec import Dimension, TunePlan
 
 TUNED = "tuned"  # the best preset's configuration name in the held-out comparison
@@ -39,7 +39,9 @@ class TuneError(RuntimeError):
 class Score:
     escapable: int  # captures where an escape existed (sim/oracle.py), over every campaign and mode
     captured: int
-    delivery_s: float  # the mean over campaigns of the median clear-path delivery time
+    # The median end time of the clear-path deliveries (no threat within 5 m) of every campaign
+    # pooled: a world where such deliveries are rare (ambush) moves it little when one appears.
+    delivery_s: float
 
     def objective(self, plan: TunePlan) -> float | tuple[float, float]:
         if plan.objective == "pareto":
@@ -47,24 +49,35 @@ class Score:
         return self.escapable + plan.delivery_weight * self.delivery_s
 
 
-def score(runs: list[StreamedRun], configuration: str) -> Score:
-    escapable = captured = 0
-    deliveries = []
-    for run in runs:
-        for cells in run.tables.values():
-            cell = cells[configuration]
-            escapable += cell["captured_escapable"] or 0
-            captured += cell["captured"]
-            # No clear delivery at all is the worst there is: as slow as the time limit.
-            median = cell["median_clear_delivery_s"]
-            deliveries.append(run.campaign.world.time_limit_s if median is None else median)
-    return Score(escapable, captured, round(statistics.fmean(deliveries), 3))
+@dataclass
+class CampaignsRun:
+    """Campaigns run side by side: each one's tables, and their clear-path deliveries."""
+
+    runs: list[StreamedRun]
+    clear: list[EncounterResult]  # only these are kept: the pooled median needs them
+
+    def score(self, configuration: str) -> Score:
+        escapable = captured = 0
+        for run in self.runs:
+            for cells in run.tables.values():
+                escapable += cells[configuration]["captured_escapable"] or 0
+                captured += cells[configuration]["captured"]
+        median = median_clear_delivery(r for r in self.clear if r.configuration == configuration)
+        # No clear delivery anywhere is the worst there is: as slow as the longest time limit.
+        worst = max(run.campaign.world.time_limit_s for run in self.runs)
+        return Score(escapable, captured, worst if median is None else median)
 
 
-def run_all(campaigns: list[Campaign], executor: PoolExecutor | DaskExecutor) -> list[StreamedRun]:
+def run_all(campaigns: list[Campaign], executor: PoolExecutor | DaskExecutor) -> CampaignsRun:
     """The campaigns at once on the executor (its workers stay busy across their ends), in their order."""
+    clear: list[EncounterResult] = []
+
+    def keep_clear(unit: list[EncounterResult]) -> None:
+        clear.extend(r for r in unit if r.outcome == "goal" and r.min_distance_m > CLEAR_DISTANCE_M)
+
     with ThreadPoolExecutor(max_workers=len(campaigns)) as threads:
-        return list(threads.map(lambda c: stream_campaign(c, executor, None), campaigns))
+        runs = list(threads.map(lambda c: stream_campaign(c, executor, None, on_set=keep_clear), campaigns))
+    return CampaignsRun(runs, clear)
 
 
 def suggest(trial, key: str, dimension: Dimension) -> Any:
@@ -108,7 +121,7 @@ def optimise(plan: TunePlan, study, trials: int, executor: PoolExecutor | DaskEx
 
     def objective(trial):
         overrides = {key: suggest(trial, key, dimension) for key, dimension in plan.space.items()}
-        result = score(run_all(plan.trial_campaigns(overrides), executor), plan.configuration)
+        result = run_all(plan.trial_campaigns(overrides), executor).score(plan.configuration)
         for name, value in (("escapable", result.escapable), ("captured", result.captured),
                             ("delivery_s", result.delivery_s)):
             trial.set_user_attr(name, value)
@@ -209,14 +222,14 @@ def write_history_png(plan: TunePlan, study, path: Path) -> None:
 def held_out(plan: TunePlan, trial, executor: PoolExecutor | DaskExecutor) -> dict:
     """The base and the best preset on the held-out seed, campaign by campaign, on the same sets."""
     overrides = {key: trial.params[key] for key in plan.space}
-    runs = run_all(plan.held_out_campaigns(overrides, TUNED), executor)
+    both = run_all(plan.held_out_campaigns(overrides, TUNED), executor)
     worlds = {}
-    for path, run in zip(plan.campaign_files, runs):
+    for path, run in zip(plan.campaign_files, both.runs):
         worlds[path.stem] = {
             name: {mode: _brief(cells[configuration]) for mode, cells in run.tables.items()}
             for name, configuration in (("base", plan.configuration), ("best", TUNED))
         }
-    totals = {name: score(runs, configuration).__dict__
+    totals = {name: both.score(configuration).__dict__
               for name, configuration in (("base", plan.configuration), ("best", TUNED))}
     return {"seed": plan.held_out_seed, "sets": plan.held_out_sets, "trial": trial.number, "params": overrides,
             "worlds": worlds, "totals": totals}
