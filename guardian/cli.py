@@ -12,7 +12,7 @@ from guardian.config import ConfigError
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="guardian")
+@click.version_option(package_name="rover-guardian")
 def main() -> None:
     """Risk-triggered self-preservation for autonomous ground rovers."""
 
@@ -29,47 +29,52 @@ def main() -> None:
 @click.option("--trace", "traces", type=click.IntRange(min=0), multiple=True,
               help="Also write the decision log of initial set K, every mode and configuration (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--dask", "dask", metavar="local[:N]|tcp://HOST:PORT", default=None,
+              help="Run on Dask: a local cluster of N worker processes [default N: all cores], or the running "
+                   "scheduler at this address (dask scheduler / dask worker). Same files as the process pool.")
 def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, seed: int | None,
-             traces: tuple[int, ...], quiet: bool) -> None:
+             traces: tuple[int, ...], quiet: bool, dask: str | None) -> None:
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
     from guardian.plots import plot_campaign, plot_encounter
-    from sim.campaign import (
-        default_workers, load_campaigns, run_campaign, run_encounter, specs, write_outputs, write_trace,
-        write_variant_outputs,
-    )
+    from sim.campaign import load_campaigns, run_encounter, specs, variants_summary, write_trace
+    from sim.executors import ExecutorError, open_executor, stream_campaign
     from sim.metrics import PAPER_TABLES, format_efficacy, format_tables
 
+    from guardian.resources import shipped_file
+
     try:
-        plans = load_campaigns(config_path, sets=sets, seed=seed)
+        plans = load_campaigns(shipped_file(config_path), sets=sets, seed=seed)
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
-    workers = workers or default_workers()
+    if dask is not None and workers is not None:
+        raise click.UsageError("--workers and --dask exclude each other (local:N sets a local cluster's workers)")
     total = sum(len(specs(plan)) for plan in plans)
-    runs = []
-    with tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
-        for plan in plans:
-            results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
-            runs.append((plan, results, wall_s))
-    if len(runs) == 1 and runs[0][0].variant is None:  # a plain campaign: the files as they always were
-        plan, results, wall_s = runs[0]
-        data = write_outputs(plan, results, wall_s, workers, out)
-        summaries = [data]
-        written = str(out / "encounters.csv")
-    else:  # [campaign.variants]: one set of tables per variant
-        data = write_variant_outputs(runs, workers, out)
-        summaries = list(data["variants"].values())
-        written = ", ".join(str(out / f"encounters-{plan.variant}.csv") for plan, _, _ in runs)
-    for (plan, _, _), summary in zip(runs, summaries):
+    plain = len(plans) == 1 and plans[0].variant is None  # a plain campaign: the files as they always were
+    csv_names = ["encounters.csv"] if plain else [f"encounters-{plan.variant}.csv" for plan in plans]
+    try:
+        executor = open_executor(dask, workers)
+    except ExecutorError as error:
+        raise click.ClickException(str(error)) from None
+    with executor, tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
+        out.mkdir(parents=True, exist_ok=True)
+        runs = [stream_campaign(plan, executor, out / name, bar.update) for plan, name in zip(plans, csv_names)]
+    workers = executor.workers
+    summaries = [run.summary(workers) for run in runs]
+    data = summaries[0] if plain else variants_summary(plans[0], {p.variant: s for p, s in zip(plans, summaries)},
+                                                       workers)
+    (out / "summary.json").write_text(json.dumps(data, indent=2) + "\n")
+    written = ", ".join(str(out / name) for name in csv_names)
+    for plan, summary in zip(plans, summaries):
         if plan.variant is not None:
             click.echo(f"== variant {plan.variant} ==")
         click.echo(format_tables(summary["tables"]))
         click.echo(format_efficacy(summary["tables"]))
     click.echo(f"{data['encounters']} encounters, {data['sim_s']:.0f} s simulated in {data['wall_s']:.2f} s wall "
-               f"with {workers} worker(s); paper numbers are out of 150 sets.")
+               f"with {executor.description}; paper numbers are out of 150 sets.")
     click.echo(f"wrote {written} and {out / 'summary.json'}")
-    for (plan, _, _), summary in zip(runs, summaries):
+    for plan, summary in zip(plans, summaries):
         suffix = "" if plan.variant is None else f"-{plan.variant}"
         click.echo(f"plot: {plot_campaign(summary, out / f'campaign{suffix}.png', PAPER_TABLES)}")
         for set_index in traces:
@@ -83,13 +88,49 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
 
 
 @main.command()
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="A tune file (config/tune/), or the name of a shipped one (tune/guardian-efficacy).")
+@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Trials to add to the study (a stored study resumes: its trials count towards the best).")
+@click.option("--storage", "storage_url", metavar="URL", default=None,
+              help="An Optuna storage URL, e.g. postgresql://user:pass@host/db for a study shared by many "
+                   "machines [default: sqlite:///OUT/study.db].")
+@click.option("--dask", "dask", metavar="local[:N]|tcp://HOST:PORT", default=None,
+              help="Run the trials' encounters on Dask, one trial per worker at a time.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Without --dask: worker processes for each trial's encounters [default: all cores].")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where best.toml, trials.csv, history.png and held_out.json go [default: runs/tune/NAME].")
+def tune(config_path: Path, trials: int, storage_url: str | None, dask: str | None, workers: int | None,
+         out: Path | None) -> None:
+    """Tune a preset's parameters with Optuna on campaigns; compare the best with the base on a held-out seed."""
+    from guardian.resources import shipped_file
+    from sim.executors import ExecutorError, open_executor
+    from sim.tuning.spec import load_tune
+    from sim.tuning.study import TuneError, tune as run_tune
+
+    try:
+        plan = load_tune(shipped_file(config_path))
+    except ConfigError as error:
+        raise click.ClickException(str(error)) from None
+    if dask is not None and workers is not None:
+        raise click.UsageError("--workers and --dask exclude each other (local:N sets a local cluster's workers)")
+    try:
+        with open_executor(dask, workers) as executor:
+            run_tune(plan, trials, storage_url, executor, out or Path("runs/tune") / plan.name, click.echo)
+    except (ExecutorError, TuneError) as error:
+        raise click.ClickException(str(error)) from None
+
+
+@main.command()
 @click.option("--connect", required=True, metavar="URL",
               help="The autopilot link, pymavlink style: tcp:HOST:PORT (connect), tcpin:HOST:PORT (listen), "
                    "udpin:HOST:PORT or udp: (listen), udpout:HOST:PORT (send), serial:DEV:BAUD.")
 @click.option("--threats", metavar="URL", default=None,
               help="A second link for threat sources only (ADS-B, Remote ID, radar); it never speaks for the rover.")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A preset (TOML); its [world] section, if any, is ignored.")
+              help="A preset (TOML), or the name of a shipped one (guardian, paper-fixed, rover, ...); "
+                   "its [world] section, if any, is ignored.")
 @click.option("--configuration", type=click.Choice(["A", "B", "C"]), default=None,
               help="Restrict the trigger to the paper's configuration A, B or C.")
 @click.option("--log-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -158,9 +199,10 @@ def check(connect: str, threats: str | None, config_path: Path | None, seconds: 
 
 def _load_guardian_config(config_path: Path | None, configuration: str | None):
     from guardian.config import GuardianConfig, load_config
+    from guardian.resources import shipped_file
 
     try:
-        config = load_config(config_path)[0] if config_path else GuardianConfig()
+        config = load_config(shipped_file(config_path))[0] if config_path else GuardianConfig()
         return config.with_configuration(configuration) if configuration else config
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
@@ -192,7 +234,9 @@ def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path |
     """
     from guardian.demo import DEMO_SET, DEMO_WORLD, GUARDIAN_PRESET, PAPER_PRESET, PAPER_SET, DemoError, DemoPlan, \
         format_summary, run_demo
+    from guardian.resources import shipped_file
 
+    world = world and shipped_file(world)  # a shipped campaign's world by name, e.g. efficacy/pair
     if config == "guardian":
         plan = DemoPlan(preset=GUARDIAN_PRESET, configuration=None, world=world or DEMO_WORLD,
                         set_index=DEMO_SET if set_index is None else set_index)
@@ -200,7 +244,7 @@ def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path |
         plan = DemoPlan(preset=PAPER_PRESET, configuration=config, world=world,
                         set_index=PAPER_SET if set_index is None else set_index)
     else:
-        plan = DemoPlan(preset=Path(config).resolve(), configuration=None, world=world,
+        plan = DemoPlan(preset=shipped_file(config).resolve(), configuration=None, world=world,
                         set_index=PAPER_SET if set_index is None else set_index)
         _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
     plan.seed, plan.mode, plan.speed, plan.out = seed, mode, speed, out
