@@ -42,6 +42,16 @@ class SlopeFactorConfig(WindowConfig):
     beta: float = Field(1.0, ge=0)  # normalising coefficient
     # The authors' windows saw the reading jump from 0 (no reading yet) to its first value.
     startup_jump: bool = False
+    # With startup_jump: how many zero samples precede the first reading in its window (0: the reading
+    # opens the window); None: samples - 1, so the first reading closes a window of zeros.
+    startup_zeros: int | None = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _zeros_fit_the_window(self) -> SlopeFactorConfig:
+        if self.startup_zeros is not None and self.startup_zeros >= self.samples:
+            raise ValueError(f"startup_zeros ({self.startup_zeros}) must leave the first reading a slot "
+                             f"of the window's {self.samples}")
+        return self
 
 
 class DistanceFactorConfig(SlopeFactorConfig):
@@ -55,6 +65,9 @@ class SoundFactorConfig(SlopeFactorConfig):
 class ApproachSpeedConfig(SlopeFactorConfig):
     beta: float = Field(0.25, ge=0)  # beta_v = 1/4
     period_s: float = Field(2.0, gt=0)  # v(t) from distance samples 2 s apart
+    # "receding": v = (d(t2) - d(t1)) / period as the paper prints it (positive while the threat draws away);
+    # "closing": v = (d(t1) - d(t2)) / period, positive while it draws near.
+    speed_sign: Literal["receding", "closing"] = "receding"
 
 
 class BatteryFactorConfig(Frozen):

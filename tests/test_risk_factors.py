@@ -97,6 +97,44 @@ def test_startup_jump_puts_the_first_reading_last_in_a_window_of_zeros():
     assert factor.weight * factor.score() == pytest.approx(0.625 * 10.0)
 
 
+def test_startup_zeros_put_the_first_reading_inside_the_window_not_last():
+    # First reading at t = 7 s, d = 10, 9, 8 m. Default: [0, 0, 0, 0, 10] closes at once, slope 2 per s.
+    # Two zeros: [0, 0, 10, 11.111, 12.5] at t = 5..9 closes 2 s later; slope (11.111 + 2 * 12.5) / 10.
+    readings = [(7.0, 10.0), (8.0, 9.0), (9.0, 8.0)]
+    last = SlopeFactor("distance", SlopeFactorConfig(startup_jump=True, window="block"), distance_score)
+    inside = SlopeFactor("distance", SlopeFactorConfig(startup_jump=True, startup_zeros=2, window="block"),
+                         distance_score)
+    slopes = []
+    for t, d in readings:
+        last.observe(t, d)
+        inside.observe(t, d)
+        slopes.append((last.window.slope, inside.window.slope))
+    assert slopes[0] == pytest.approx((2.0, 0.0))
+    assert slopes[1][1] == 0.0  # the block is not complete before t = 9 s
+    assert slopes[2][1] == pytest.approx((100 / 9 + 2 * 12.5) / 10)
+
+
+def test_a_closing_speed_jump_that_opens_the_window_scores_like_the_authors_logs():
+    # First reading at t = 3 s, 15 m, then closing 1 m per 2 s: v = (0 - 15)/2, then 0.5, 0.5, 0.5, 0.5.
+    # Per-sample slope (2 * 7.5 + 1.0) / 10 = 1.6 -> 25 * r_v = 25 * 0.25 * 1.6 = 10 = 0.625 d0 + 1.25 v,
+    # in effect from the fifth sample (t = 11 s, 8 s after the first reading).
+    config = dict(startup_jump=True, startup_zeros=0, time_axis="sample_index", window="block")
+    closing = ApproachSpeedFactor(ApproachSpeedConfig(**config, speed_sign="closing"))
+    receding = ApproachSpeedFactor(ApproachSpeedConfig(**config))
+    scores = []
+    for t, d in zip([3, 5, 7, 9, 11], [15, 14, 13, 12, 11]):
+        closing.observe(float(t), float(d))
+        receding.observe(float(t), float(d))
+        scores.append(closing.weight * closing.score())
+    assert scores == pytest.approx([0.0, 0.0, 0.0, 0.0, 0.625 * 15 + 1.25 * 0.5])
+    assert receding.window.slope == pytest.approx(-1.6) and receding.score() == 0.0  # the printed sign: none
+
+
+def test_startup_zeros_must_leave_the_first_reading_a_slot():
+    with pytest.raises(ValueError, match="startup_zeros"):
+        SlopeFactorConfig(startup_zeros=5)
+
+
 def test_no_startup_jump_means_no_speed_until_two_readings():
     factor = ApproachSpeedFactor(ApproachSpeedConfig())
     factor.observe(7.0, 10.0)

@@ -30,10 +30,11 @@ class SlopeFactor:
     """r = beta * max(0, slope of signal(d) over the window): r_d (eq. 5-6) and r_p (eq. 8).
 
     With ``startup_jump`` the window starts as the authors' code would have had
-    it if the signal read 0 until the first reading (see SlopeWindow.prefill_zeros).
+    it if the signal read 0 until the first reading: ``startup_zeros`` zeros
+    (default all but one slot) ahead of it (see SlopeWindow.prefill_zeros).
     """
 
-    __slots__ = ("name", "weight", "beta", "signal", "window", "awaiting_first")
+    __slots__ = ("name", "weight", "beta", "signal", "window", "awaiting_first", "startup_zeros")
 
     def __init__(self, name: str, config: SlopeFactorConfig, signal: Callable[[float], float]):
         self.name = name
@@ -42,12 +43,13 @@ class SlopeFactor:
         self.signal = signal
         self.window = SlopeWindow(config)
         self.awaiting_first = config.startup_jump
+        self.startup_zeros = config.startup_zeros
 
     def observe(self, t: float, distance_m: float) -> bool:
         """Take a sample if one is due; True if the score may have changed."""
         if self.awaiting_first:
             self.awaiting_first = False
-            self.window.prefill_zeros(before=t)
+            self.window.prefill_zeros(before=t, count=self.startup_zeros)
         if self.window.due(t):
             self.window.add(t, self.signal(distance_m))
             return True
@@ -60,12 +62,15 @@ class SlopeFactor:
 class ApproachSpeedFactor:
     """r_v = beta_v * max(0, slope of v), v(t) = (d(t2) - d(t1)) / period (eq. 9-10).
 
-    With ``startup_jump`` the factor behaves as the authors' code did: the
-    distance read 0 until the first real reading, so the first v sample is the
-    jump d0 / period, preceded in its window by zeros.
+    ``speed_sign = "closing"`` takes v = (d(t1) - d(t2)) / period instead. With
+    ``startup_jump`` the factor behaves as the authors' code did: the distance
+    read 0 until the first real reading, so the first v sample is the jump
+    +-d0 / period, preceded in its window by ``startup_zeros`` zero speeds
+    (default all but one slot, so the jump closes the window).
     """
 
-    __slots__ = ("name", "weight", "beta", "window", "period_s", "previous_m", "startup_jump")
+    __slots__ = ("name", "weight", "beta", "window", "period_s", "previous_m", "startup_jump", "startup_zeros",
+                 "closing")
 
     def __init__(self, config: ApproachSpeedConfig):
         self.name = "approach_speed"
@@ -75,6 +80,8 @@ class ApproachSpeedFactor:
         self.period_s = config.period_s
         self.previous_m: float | None = None
         self.startup_jump = config.startup_jump
+        self.startup_zeros = config.startup_zeros
+        self.closing = config.speed_sign == "closing"
 
     def observe(self, t: float, distance_m: float) -> bool:
         """Take a sample if one is due; True if the score may have changed."""
@@ -82,17 +89,19 @@ class ApproachSpeedFactor:
             self._prefill_zero_readings(before=t)
         if not self.window.due(t):
             return False
-        if self.previous_m is not None:
-            self.window.add(t, (distance_m - self.previous_m) / self.period_s)
+        if self.previous_m is None:
+            self.window.next_due = t + self.period_s  # one distance gives no speed yet
+        elif self.closing:
+            self.window.add(t, (self.previous_m - distance_m) / self.period_s)
         else:
-            self.window.next_due = t + self.period_s
+            self.window.add(t, (distance_m - self.previous_m) / self.period_s)
         self.previous_m = distance_m
         return True
 
     def _prefill_zero_readings(self, before: float) -> None:
-        # n - 1 zero speeds, and the distance still reading 0: the first real
-        # reading then becomes the jump (d0 - 0) / period, last in a full window.
-        self.window.prefill_zeros(before)
+        # Zero speeds, and the distance still reading 0: the first real
+        # reading then becomes the jump (d0 - 0) / period in the window.
+        self.window.prefill_zeros(before, self.startup_zeros)
         self.previous_m = 0.0
 
     def score(self) -> float:

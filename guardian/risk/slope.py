@@ -58,14 +58,15 @@ class SlopeWindow:
     def due(self, t: float) -> bool:
         return self.next_due is None or t >= self.next_due - 1e-9
 
-    def prefill_zeros(self, before: float) -> None:
-        """Fill all but the last slot with zero samples ending a period before ``before``.
+    def prefill_zeros(self, before: float, count: int | None = None) -> None:
+        """Put ``count`` zero samples (None: all but the last slot) one period apart, ending a period before ``before``.
 
         This is the window the authors' code had when the first real reading
-        arrived: the reading was 0 until then, so the first real sample lands
-        last in a full window (PAPER_MODEL.md, "What the authors' code actually computed").
+        arrived: the reading was 0 until then. With every slot but one filled the
+        first real sample lands last in a full window (PAPER_MODEL.md, "What the
+        authors' code actually computed"); with fewer, further along in it.
         """
-        for k in range(self.samples - 1, 0, -1):
+        for k in range(self.samples - 1 if count is None else count, 0, -1):
             self.add(before - k * self.period_s, 0.0)
         self.next_due = before
 
