@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -31,7 +31,8 @@ class RoverConfig(Frozen):
     heading_tolerance_rad: float = Field(0.1, gt=0)  # turn in place until within this, then drive
     goal_radius_m: float = Field(0.2, gt=0)  # delivery goal reached within this
     arrive_radius_m: float = Field(0.2, gt=0)  # a GUIDED target counts as reached within this
-    start_delay_s: float = Field(0.0, ge=0)  # drive system comes up this late (the logs imply ~13 s)
+    # The drive system comes up this late: a time, or a range drawn once per initial set.
+    start_delay_s: Annotated[float, Field(ge=0)] | Range = 0.0
 
 
 class AmbushConfig(Frozen):
@@ -55,6 +56,9 @@ class DroneConfig(Frozen):
     start_distance_m: Range | None = None  # from the rover (or route); None: [world.scenarios] drone_distance_m
     start_from: Literal["rover", "route"] = "rover"  # "route": from a uniform point of the rover-goal segment
     bearing_offset_deg: Range | None = None  # of its start, from the first drone's; None: any bearing
+    # The first drone only: its start bearing, seen from where start_distance_m is measured from, this far
+    # off the bearing to the delivery goal, on either side at random; "any": a uniform bearing.
+    start_bearing_off_goal_deg: Range | Literal["any"] = "any"
     ambush: AmbushConfig | None = None  # waits near the goal instead (start_* then unused)
     altitude_m: float = Field(1.7, ge=0)  # flies this high above the rover (logs)
     capture_radius_m: float = Field(0.15, gt=0)  # d_capture, judged horizontally (logs)

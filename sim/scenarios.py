@@ -44,6 +44,7 @@ class Scenario:
     first_reading_s: float  # no threat reading before this
     drone_launch_s: float = 0.0
     other_drones: tuple[DroneStart, ...] = ()  # drones 1.. of a several-drone world
+    rover_start_s: float | None = None  # the rover's drive comes up then; None: [world.rover] start_delay_s
 
     def drone_starts(self) -> tuple[DroneStart, ...]:
         """Every drone's start, drone 0 first."""
@@ -91,7 +92,8 @@ def generate(campaign_seed: int, set_index: int, world: WorldConfig) -> Scenario
     """Initial set ``set_index`` of the campaign seeded with ``campaign_seed``.
 
     The paper's world draws exactly what it always drew, in the same order;
-    every option beyond it draws after those, and only when it is set.
+    every option beyond it draws only when it is set: after those, except the
+    first drone's start bearing, drawn where the drone is placed.
     """
     rng = np.random.default_rng(encounter_seed(campaign_seed, set_index, SCENARIO_KEY))
     geometry: ScenarioConfig = world.scenarios
@@ -108,7 +110,13 @@ def generate(campaign_seed: int, set_index: int, world: WorldConfig) -> Scenario
     if first.ambush is not None:
         position = _around(rng, goal, first.ambush.goal_distance_m)
     else:
-        position = _offset(_drone_origin(rng, first, rover, goal), distance, direction)
+        origin = _drone_origin(rng, first, rover, goal)
+        bearing_off_goal = first.start_bearing_off_goal_deg
+        if isinstance(bearing_off_goal, Range):
+            side = 1.0 if rng.random() < 0.5 else -1.0
+            off = math.radians(_draw(rng, bearing_off_goal))
+            direction = math.atan2(goal[1] - origin[1], goal[0] - origin[0]) + side * off
+        position = _offset(origin, distance, direction)
     launch = _draw(rng, first.launch_s)
     others = []
     for drone in drones[1:]:
@@ -122,6 +130,8 @@ def generate(campaign_seed: int, set_index: int, world: WorldConfig) -> Scenario
             start = _offset(_drone_origin(rng, drone, rover, goal), away, bearing)
         others.append(DroneStart(start, float(rng.uniform(-math.pi, math.pi)), _draw(rng, drone.launch_hover_s),
                                  _draw(rng, drone.launch_s)))
+    start_delay = world.rover.start_delay_s
+    rover_start = _draw(rng, start_delay) if isinstance(start_delay, Range) else None
     return Scenario(
         index=set_index,
         rover=rover,
@@ -134,4 +144,5 @@ def generate(campaign_seed: int, set_index: int, world: WorldConfig) -> Scenario
         first_reading_s=first_reading,
         drone_launch_s=launch,
         other_drones=tuple(others),
+        rover_start_s=rover_start,
     )

@@ -8,7 +8,7 @@ the campaign would draw) or from a TOML file with the fields of
     goal = [3.0, 4.0]         # the delivery location
     refuge = [-6.0, 2.0]      # the hideaway (a rally point)
     # optional: rover = [0, 0], rover_heading_rad, drone_heading_rad, drone_hover_s, drone_launch_s,
-    # first_reading_s, index, and for a world of several drones one [[other_drones]] table each
+    # first_reading_s, rover_start_s, index, and for a world of several drones one [[other_drones]] table each
     # (position = [n, e], heading_rad, hover_s, launch_s)
 
 The world's parameters come from ``--config``: a campaign file (one with a
@@ -63,6 +63,7 @@ class ScenarioFile(Frozen):
     first_reading_s: float = Field(0.0, ge=0)
     drone_launch_s: float = Field(0.0, ge=0)
     other_drones: tuple[DroneStartFile, ...] = ()
+    rover_start_s: float | None = Field(None, ge=0)  # None: the world's [world.rover] start_delay_s
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from sim.config import DroneConfig, WorldConfig
+from sim.config import DroneConfig, Range, WorldConfig
 from sim.pursuit import chase
 from sim.scenarios import DroneStart, Scenario
 from sim.sensors import PRIMARY, SensingState, SensorReading, sense
@@ -78,6 +78,9 @@ class World:
         self.config = config
         self.drone_configs: tuple[DroneConfig, ...] = config.drone_configs()
         self._starts: tuple[Scenario | None, tuple[DroneStart, ...]] = (None, ())
+        # A scenario drawn from a start-delay range carries its own start; any other starts at the range's earliest.
+        delay = config.rover.start_delay_s
+        self._rover_start_s: float = delay.min if isinstance(delay, Range) else delay
 
     def drone_starts(self, scenario: Scenario) -> tuple[DroneStart, ...]:
         """``scenario.drone_starts()``, built once per scenario rather than every step."""
@@ -207,7 +210,8 @@ class World:
 
     def _rover_goal(self, state: WorldState, control: RoverControl) -> tuple[tuple[float, float] | None, float]:
         rover = self.config.rover
-        if state.t < rover.start_delay_s or control.mode == "hold":
+        start = state.scenario.rover_start_s
+        if state.t < (self._rover_start_s if start is None else start) or control.mode == "hold":
             return None, 0.0
         if control.mode == "auto":
             # The mission's current waypoint when the autopilot says which; the delivery goal otherwise.

@@ -1,6 +1,7 @@
 """World kinematics: turn-then-drive, pursuit, capture, give-up, start delay, parcel, time limit."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -56,6 +57,18 @@ def test_start_delay_keeps_the_rover_still():
     state, _ = world.initial(scenario(goal=(10.0, 0.0)), RNG)
     steps = run(world, state, RoverControl(), 4.0)
     assert all(s.state.rover.n == 0.0 for s in steps if s.state.t <= 3.0 + 1e-9)
+    assert steps[-1].state.rover.n > 0.3
+
+
+def test_a_start_delay_range_keeps_the_rover_still_until_its_sets_own_start():
+    world = World(WorldConfig(rover=RoverConfig(start_delay_s=Range(min=2.0, max=12.0))))
+    drawn = replace(scenario(goal=(10.0, 0.0)), rover_start_s=5.0)
+    steps = run(world, world.initial(drawn, RNG)[0], RoverControl(), 6.0)
+    assert all(s.state.rover.n == 0.0 for s in steps if s.state.t <= 5.0 + 1e-9)
+    assert steps[-1].state.rover.n > 0.3
+    # A scenario that carries no start of its own (one read from a file) starts at the range's earliest.
+    steps = run(world, world.initial(scenario(goal=(10.0, 0.0)), RNG)[0], RoverControl(), 3.0)
+    assert all(s.state.rover.n == 0.0 for s in steps if s.state.t <= 2.0 + 1e-9)
     assert steps[-1].state.rover.n > 0.3
 
 
