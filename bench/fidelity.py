@@ -39,6 +39,11 @@ Quantities (the JSON key, if it has one, in brackets):
 - largest r_TOTAL [max_risk]: the largest r_TOTAL over all rows of the encounter.
 - first distance reading: the time of the first row with a distance, and that
   row's r_TOTAL (risk at the first reading).
+- the rover's first row: the first row with a distance at or after the rover's
+  drive came up, its time, distance and r_TOTAL. The authors' rover logged nothing
+  between its row at t = 0 and its drive's start, so on their side this is the first
+  reading's row; ours is the world's start (the set's drawn start, else
+  [world.rover] start_delay_s), whenever the drone was first read.
 - episodes [episodes]: the number of maximal runs of consecutive rows in one
   response, summed over the responses. flee, protean, flee counts 3, and a row of
   the task ends a run. It is the logs' ``behaviour_episodes`` summed.
@@ -78,6 +83,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim.campaign import default_workers, load_campaign, run_encounter  # noqa: E402
+from sim.scenarios import generate  # noqa: E402
 
 CAMPAIGN = ROOT / "config/campaigns/paper.toml"
 LOGS = ROOT / "bench/data/paper_persistent_runs.json"
@@ -106,6 +112,7 @@ class Encounter:
     end_s: float
     rows: tuple[Row, ...]
     startup_capture: bool = False  # logs: a capture whose every value is 0.0 (a start-up artefact)
+    drive_start_s: float | None = None  # when the rover's drive came up; None: at its first row after t = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +124,9 @@ class Quantities:
     max_risk: float | None
     first_reading_s: float | None
     first_reading_risk: float | None
+    drive_row_s: float | None
+    drive_row_distance_m: float | None
+    drive_row_risk: float | None
     episodes: int
     goal_end_s: float | None
 
@@ -139,6 +149,8 @@ def quantities(encounter: Encounter) -> Quantities:
     rows = encounter.rows
     trigger = next((row for row in rows if row.behaviour in RESPONSES), None)
     reading = next((row for row in rows if row.distance_m is not None), None)
+    start = 1e-9 if encounter.drive_start_s is None else encounter.drive_start_s - 1e-6
+    drive = next((row for row in rows if row.distance_m is not None and row.t >= start), None)
     risks = [row.risk for row in rows if row.risk is not None]
     return Quantities(
         flee=any(row.behaviour == "flee" for row in rows),
@@ -148,6 +160,9 @@ def quantities(encounter: Encounter) -> Quantities:
         max_risk=max(risks) if risks else None,
         first_reading_s=None if reading is None else reading.t,
         first_reading_risk=None if reading is None else reading.risk,
+        drive_row_s=None if drive is None else drive.t,
+        drive_row_distance_m=None if drive is None else drive.distance_m,
+        drive_row_risk=None if drive is None else drive.risk,
         episodes=episodes(rows),
         goal_end_s=encounter.end_s if encounter.outcome == "goal" else None,
     )
@@ -236,7 +251,15 @@ def our_encounter(spec: tuple[str, int, int, str]) -> Encounter:
     result = run_encounter(campaign, set_index, MODE, configuration, trace=trace)
     rows = rows_from_trace(trace) if trace is not None else ()
     end_s = float(math.ceil(result.end_time_s - 1e-6))  # on the rows' whole-second grid
-    return Encounter(configuration, set_index, result.outcome, end_s, rows)
+    return Encounter(configuration, set_index, result.outcome, end_s, rows,
+                     drive_start_s=drive_start(campaign, set_index))
+
+
+def drive_start(campaign, set_index: int) -> float:
+    """When the rover's drive comes up in our set: the start drawn for it, else the world's fixed delay."""
+    world = campaign.world_for(MODE)
+    drawn = generate(campaign.seed, set_index, world).rover_start_s
+    return float(world.rover.start_delay_s) if drawn is None else drawn  # a fixed delay when none was drawn
 
 
 def run_ours(config: Path, sets: int | None, workers: int) -> tuple[list[Encounter], int]:
@@ -276,6 +299,9 @@ DISTRIBUTIONS = {
 PRINTED_ONLY = {  # printed, not in the JSON line (the issue's shape)
     "first_reading_s": "time of the first distance reading (s)",
     "first_reading_risk": "r_TOTAL at the first distance reading",
+    "drive_row_s": "time of the rover's first row (s)",
+    "drive_row_distance_m": "distance at the rover's first row (m)",
+    "drive_row_risk": "r_TOTAL at the rover's first row",
 }
 C_DISTRIBUTIONS = {"goal_end_s": "delivery time of goal runs (s)"}
 

@@ -93,7 +93,9 @@ def test_shipped_presets_load_with_the_papers_numbers():
     assert printed.risk.distance.weight == 0.25 and printed.trigger.thresholds.flee == 0.2
     assert printed.risk.distance.slope == "as-printed"
     campaign = load_campaign(ROOT / "config/campaigns/paper.toml")
-    assert campaign.world.battery.discharge_per_s == 10 and campaign.world.rover.start_delay_s > 0
+    assert campaign.world.battery.discharge_per_s == 10 and campaign.world.rover.start_delay_s.max > 0
+    _, first_model = load_config(ROOT / "config/paper-2017-uncalibrated.toml")
+    assert first_model["world"]["rover"]["start_delay_s"] == 13.0
     assert (campaign.sets, campaign.modes, campaign.configurations) == (150, ("persistent", "cautious"), ("A", "B", "C"))
 
 
@@ -131,7 +133,9 @@ def test_guardian_preset_and_campaigns_that_use_it():
     assert mixed.guardian == fixed  # A, B, C from paper-fixed.toml, and guardian's own as "preset" ...
     (name, preset), = mixed.presets
     assert name == "preset" and preset.trigger == ours.trigger and not preset.behaviours.evade.refuges_shelter
-    assert mixed.world == load_campaign(ROOT / "config/campaigns/paper.toml").world  # ... the world from paper-2017
+    # ... in the paper's world as first modelled, which guardian was tuned on
+    assert mixed.world == load_campaign(ROOT / "config/campaigns/efficacy/paper.toml").world.model_copy(
+        update={"mode": mixed.world.mode})
     for name in ("paper-noisy", "paper-logged-artefacts-only"):
         assert load_campaign(ROOT / f"config/campaigns/{name}.toml").sets == 150
 

@@ -82,6 +82,9 @@ def test_quantities_of_a_hand_made_encounter():
     assert (q.first_trigger_s, q.first_trigger_distance_m) == (15.0, 9.0)  # protean counts: it leaves the task
     assert q.max_risk == 31.0
     assert (q.first_reading_s, q.first_reading_risk) == (6.0, 3.2)
+    assert (q.drive_row_s, q.drive_row_distance_m, q.drive_row_risk) == (6.0, 18.0, 3.2)  # the logs' way: the same row
+    later = fidelity.quantities(Encounter("A", 1, "captured", 19.0, rows, drive_start_s=6.5))
+    assert (later.drive_row_s, later.drive_row_distance_m, later.drive_row_risk) == (7.0, 17.0, 3.6)
     assert q.episodes == 3
     assert q.goal_end_s is None  # captured: not a delivery
 
@@ -134,11 +137,14 @@ def test_our_encounters_are_traced_for_a_and_b_only():
 
     config = str(ROOT / "config/campaigns/paper.toml")
     campaign = load_campaign(config, sets=3)
-    first_reading = generate(campaign.seed, 2, campaign.world_for("persistent")).first_reading_s
+    scenario = generate(campaign.seed, 2, campaign.world_for("persistent"))
+    first_reading = max(scenario.first_reading_s, scenario.drone_launch_s)  # a drone on the ground is not read
     a = fidelity.our_encounter((config, 3, 2, "A"))
     c = fidelity.our_encounter((config, 3, 2, "C"))
     assert a.rows and all(r.t == int(r.t) for r in a.rows)
-    assert first_reading <= fidelity.quantities(a).first_reading_s < first_reading + 1.0
+    q = fidelity.quantities(a)
+    assert first_reading <= q.first_reading_s < first_reading + 1.0
+    assert a.drive_start_s == scenario.rover_start_s and a.drive_start_s <= q.drive_row_s < a.drive_start_s + 1.0
     assert c.rows == () and c.end_s == int(c.end_s)
 
 
