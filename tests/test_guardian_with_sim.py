@@ -11,10 +11,13 @@ from .guardian_sim_pair import GuardianSimPair
 from .test_campaign import PAPER
 
 CAMPAIGN = load_campaign(PAPER)
+# The tests that follow one scripted encounter (set 10: A runs protean once, then delivers) play it in
+# the paper's world as first modelled, where they were written; the calibrated one moves that set.
+FIRST_MODEL = load_campaign(PAPER.parent / "efficacy/paper.toml")
 
 
-def encounter(configuration, mode, set_index):
-    pair = GuardianSimPair.for_set(CAMPAIGN.guardian_for(configuration), CAMPAIGN.world_for(mode), set_index)
+def encounter(configuration, mode, set_index, campaign=CAMPAIGN):
+    pair = GuardianSimPair.for_set(campaign.guardian_for(configuration), campaign.world_for(mode), set_index)
     pair.run_until_mission_loaded()
     pair.start_delivery()
     return pair, pair.run_encounter()
@@ -26,7 +29,7 @@ def mode_changes(pair):
 
 
 def test_protean_takes_guided_then_hands_back_to_auto_and_the_rover_delivers():
-    pair, end = encounter("A", "persistent", 10)
+    pair, end = encounter("A", "persistent", 10, FIRST_MODEL)
     assert end["outcome"] == "goal"
     behaviours = [(str(c.current), round(c.t, 1)) for c in pair.service.core.trigger.changes]
     assert [b for b, _ in behaviours] == ["protean", "goal"]
@@ -52,7 +55,7 @@ def test_outcomes_match_the_in_process_campaign_over_twenty_sets(configuration, 
 
 
 def test_a_person_changing_the_mode_is_left_alone():
-    pair = GuardianSimPair.for_set(CAMPAIGN.guardian_for("A"), CAMPAIGN.world_for("persistent"), 10)
+    pair = GuardianSimPair.for_set(FIRST_MODEL.guardian_for("A"), FIRST_MODEL.world_for("persistent"), 10)
     pair.run_until_mission_loaded()
     pair.start_delivery()
     while pair.service.commander.owned_mode != RoverMode.GUIDED:
@@ -74,9 +77,9 @@ KEY = bytes(range(32))
 
 
 def test_signed_link_works_and_an_unsigned_spoof_is_refused_by_the_sim_and_flagged_by_the_guardian():
-    signed = CAMPAIGN.guardian_for("A").model_copy(update={"daemon": CAMPAIGN.guardian.daemon.model_copy(
+    signed = FIRST_MODEL.guardian_for("A").model_copy(update={"daemon": FIRST_MODEL.guardian.daemon.model_copy(
         update={"signing": SigningConfig(key_hex=KEY.hex(), require_signed_telemetry=True)})})
-    pair = GuardianSimPair.for_set(signed, CAMPAIGN.world_for("persistent"), 10, key=KEY)
+    pair = GuardianSimPair.for_set(signed, FIRST_MODEL.world_for("persistent"), 10, key=KEY)
     pair.run_until_mission_loaded()  # the whole mission protocol ran signed, both ways
     pair.start_delivery()
     spoofer = mavlink.MAVLink(None, srcSystem=254, srcComponent=1)

@@ -116,9 +116,9 @@ def test_the_service_does_not_ask_when_told_not_to():
 
 def test_a_port_with_no_streams_is_brought_to_life_and_the_encounter_runs():
     """The sim as an ArduPilot port with SRn_* = 0: only HEARTBEAT until guardian asks."""
-    from .test_guardian_with_sim import CAMPAIGN
+    from .test_guardian_with_sim import FIRST_MODEL
 
-    pair = GuardianSimPair.for_set(CAMPAIGN.guardian_for("A"), CAMPAIGN.world_for("persistent"), 10,
+    pair = GuardianSimPair.for_set(FIRST_MODEL.guardian_for("A"), FIRST_MODEL.world_for("persistent"), 10,
                                    default_streams=False)
     pair.run_until_mission_loaded()
     pair.start_delivery()
