@@ -101,6 +101,13 @@ class RiskConfig(Frozen):
     battery: BatteryFactorConfig = BatteryFactorConfig()  # r_b
     closing: ClosingFactorConfig = ClosingFactorConfig()  # r_c, from tracks; not in the paper
     threat_timeout_s: float = Field(5.0, gt=0)  # a threat unseen this long stops counting
+    # Threats kept at once, the nearest to the rover first, with tracking on or off: a flood of forged
+    # reports (10,000 ADS-B addresses) then costs no more memory, nor time per decision, than this many.
+    max_threats: int = Field(32, ge=1, le=10_000)
+    # Tracking off: a report further from its threat's last one than the threat could have flown at this
+    # speed (plus 3 sigma of its source) is kept as a separate threat, so a forged far report never moves
+    # a near one away. (Tracking on, the Kalman gate decides.)
+    max_threat_speed_mps: float = Field(50.0, gt=0)
 
 
 PAPER_THRESHOLD_NAMES = {"flee": "gamma_flee", "protean": "gamma_prot", "refuge": "gamma_ref"}
@@ -308,7 +315,6 @@ class TrackingConfig(Frozen):
     deletion_time_s: float = Field(5.0, gt=0)  # deleted after this long with no update
     max_position_sigma_m: float = Field(25.0, gt=0)  # ... or when the position is this uncertain
     gate_chi2: float = Field(16.27, gt=0)  # squared Mahalanobis gate: chi-square, 3 dof, P = 0.999
-    reinitialise_after: int = Field(3, ge=1)  # an identified track restarts after this many gate misses in a row
     max_range_m: float = Field(10_000.0, gt=0)  # a position further from home is refused as absurd
 
     @field_validator("measurement_sigma_m", mode="before")
@@ -345,7 +351,14 @@ class LinkConfig(Frozen):
     system_id: int = Field(1, ge=1, le=255)  # the vehicle's system id; guardian is one of its components
     component_id: int = Field(191, ge=1, le=255)  # MAV_COMP_ID_ONBOARD_COMPUTER
     autopilot_component: int = Field(1, ge=1, le=255)
-    threat_systems: tuple[int, ...] | None = None  # None: any other system reporting a position
+    # The systems whose reports count: their own positions (GLOBAL_POSITION_INT) and the ADS-B, Remote ID and
+    # obstacle reports they forward; the vehicle's own system (its autopilot's receivers and sensors) may always
+    # forward reports. None: any other system.
+    threat_systems: tuple[int, ...] | None = None
+    # ADS-B reports count only for these ICAO addresses (TOML takes 0xABCDEF), Remote ID ones only for these
+    # UAS ids (a MAC address as 12 hex digits); None: any. Refusals are counted by reason (guardian check).
+    threat_icao_addresses: tuple[int, ...] | None = Field(None, max_length=10_000)
+    threat_remote_ids: tuple[str, ...] | None = Field(None, max_length=10_000)
     friendly_systems: tuple[int, ...] = (255,)  # ground stations are not threats
     heartbeat_period_s: float = Field(1.0, gt=0)
     collision_period_s: float = Field(1.0, gt=0)  # COLLISION per tracked threat

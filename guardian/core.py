@@ -58,11 +58,13 @@ class GuardianCore:
         self.trigger = Trigger(config.trigger)
         self.planner = BehaviourPlanner(config.behaviours, rng)
         # Where the threats are: Kalman-filtered tracks, or (the paper's perfect sensing) the latest readings.
-        self.threats: Tracker | LatestReadings = LatestReadings()
+        risk = config.risk
+        self.threats: Tracker | LatestReadings = LatestReadings(
+            risk.threat_timeout_s, risk.max_threats, risk.max_threat_speed_mps, config.tracking.sigma_for)
         if config.tracking.enabled:
             from guardian.tracking.tracker import Tracker  # filterpy and scipy load only when tracking is on
 
-            self.threats = Tracker(config.tracking)
+            self.threats = Tracker(config.tracking, risk.max_threats)
         self.own: OwnState | None = None
         self.goal: Vec2 | None = None
         self.refuges: tuple[Vec2, ...] = ()
@@ -85,6 +87,7 @@ class GuardianCore:
                 self.rejected["own_state_not_finite_or_out_of_range"] += 1
                 return []
             self.own = event
+            self.threats.centre = event.position  # the cap on threats keeps the nearest to it
             if event.battery_pct is not None:
                 if math.isfinite(event.battery_pct):
                     self.risk.observe_battery(event.battery_pct)
@@ -96,6 +99,7 @@ class GuardianCore:
                 self.rejected["threat_not_finite_or_out_of_range"] += 1
                 return []
             self.threats.update(event)
+            self._forget_dropped()
             return []
         if isinstance(event, ThreatDetection):
             if isinstance(self.threats, LatestReadings):
@@ -107,6 +111,7 @@ class GuardianCore:
             else:
                 position = detection_position(event, self.own.position, self.own.heading_rad)
                 self.threats.detect(event.t, position, event.source, event.sigma_m)
+                self._forget_dropped()
             return []
         if isinstance(event, MissionGoal):
             self.goal = event.position
@@ -129,6 +134,7 @@ class GuardianCore:
         self.threats.forget(self.risk.forget_stale(now))
         own = self.own.position
         positions = self.threat_positions = self.threats.positions(now)
+        self._forget_dropped()
         self.decided_t = now
         # Only the closing factor and evade need motion; skip the work for the paper's four.
         velocities = self.threats.velocities(now) if self.uses_motion else {}
@@ -149,6 +155,13 @@ class GuardianCore:
             heading=self.own.heading_rad, threats=threats,
         )
         return self._changed(intents)
+
+    def _forget_dropped(self) -> None:
+        """Threats the cap dropped leave the risk model at once, so it holds no more than the picture does."""
+        dropped = self.threats.take_dropped()
+        if dropped:
+            self.rejected["beyond_max_threats"] += len(dropped)
+            self.risk.forget(dropped)
 
     def record(self, now: float, intents: list[Intent]) -> dict:
         """The last decision as a JSON-ready dict, for decision logs and plots."""

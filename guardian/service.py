@@ -60,6 +60,8 @@ class GuardianService:
             friendly_systems=frozenset(link.friendly_systems),
             beliefs=beliefs,
             rejected=self.rejected,
+            threat_icao_addresses=None if link.threat_icao_addresses is None else frozenset(link.threat_icao_addresses),
+            threat_remote_ids=None if link.threat_remote_ids is None else frozenset(link.threat_remote_ids),
         )
         self.mode = ModeBelief(beliefs.mode_confirm_s, self.rejected)
         self.own = OwnPositionBelief(daemon.safety.stale_telemetry_s, self.rejected)

@@ -146,6 +146,42 @@ def test_adsb_remote_id_and_obstacle_reports_become_threat_events():
     assert isinstance(detection, ThreatDetection) and detection.offset == (3.0, 4.0, -1.0)
 
 
+def threat_reports(icao=0xABC123, uas_id=b"UAS-7"):
+    place = geodetic_from_ned(10.0, -5.0, 0.0, HOME)
+    lat, lon = degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
+    flags = mavlink.ADSB_FLAGS_VALID_COORDS | mavlink.ADSB_FLAGS_VALID_ALTITUDE
+    adsb = mavlink.MAVLink_adsb_vehicle_message(icao, lat, lon, 0, mm_from_m(HOME.alt_m + 30.0), 0, 0, 0, b"D",
+                                                14, 1, flags, 0)
+    odid = mavlink.MAVLink_open_drone_id_location_message(
+        0, 0, list(uas_id.ljust(20, b"\0")), 2, 36100, 25500, 6300, lat, lon, -1000.0, -1000.0, 0, -1000.0, 10, 0, 0,
+        0, 0.0, 0)
+    obstacle = mavlink.MAVLink_obstacle_distance_3d_message(
+        5_000, 0, mavlink.MAV_FRAME_BODY_FRD, 65535, 3.0, 4.0, -1.0, 0.5, 30.0)
+    return adsb, odid, obstacle
+
+
+@pytest.mark.parametrize("forwarder", [(1, 156), (2, 1)], ids=["own_vehicle", "listed_system"])
+def test_threat_systems_apply_to_every_report_a_system_forwards(forwarder):
+    decoder = decoder_with_home(threat_systems=frozenset({2}))
+    decode(decoder, received(global_position(5_000, 0.0, 0.0)))
+    for report in threat_reports():  # from a listed system, or the vehicle's own receivers and sensors: taken
+        assert len(decode(decoder, received(report, system=forwarder[0], component=forwarder[1]))) == 1
+    for report in threat_reports():  # from any other system: refused, and counted by reason
+        assert decode(decoder, received(report, system=9)) == []
+    assert decoder.rejected == {"threat_report_from_unlisted_system": 3}
+
+
+def test_icao_and_remote_id_allowlists_refuse_every_other_identity():
+    decoder = decoder_with_home(threat_icao_addresses=frozenset({0xABC123}), threat_remote_ids=frozenset({"UAS-7"}))
+    decode(decoder, received(global_position(5_000, 0.0, 0.0)))
+    listed_adsb, listed_odid, _ = threat_reports()
+    other_adsb, other_odid, _ = threat_reports(icao=0x00BEEF, uas_id=b"UAS-8")
+    assert decode(decoder, received(listed_adsb))[0].threat_id == "adsb:abc123"
+    assert decode(decoder, received(listed_odid, system=2))[0].threat_id == "remote_id:UAS-7"
+    assert decode(decoder, received(other_adsb)) == [] and decode(decoder, received(other_odid, system=2)) == []
+    assert decoder.rejected == {"adsb_identity_not_listed": 1, "remote_id_identity_not_listed": 1}
+
+
 def test_threat_reports_that_cannot_be_placed_are_counted():
     decoder = decoder_with_home()
     decode(decoder, received(global_position(5_000, 0.0, 0.0)))

@@ -46,14 +46,15 @@ def test_a_constant_velocity_target_converges(config, position_rms_m, velocity_r
             position, velocity = cv_target(t)
             tracker.update(ThreatPosition(t, "mavlink:7", tuple(position + rng.normal(0.0, 0.5, 3)), "sim"))
             if t >= 10.0:
-                x = tracker.tracks["mavlink:7"].filter.x
+                # A quiet filter may lose the target at first: the readings then go to a contender track.
+                x = tracker.latest("mavlink:7").filter.x
                 position_errors.append(np.sum((x[:3] - position) ** 2))
                 velocity_errors.append(np.sum((x[3:] - velocity) ** 2))
         assert math.sqrt(np.mean(position_errors)) < position_rms_m
         assert math.sqrt(np.mean(velocity_errors)) < velocity_rms_mps
     # positions(t) extrapolates at constant velocity without touching the filter
-    track = tracker.tracks["mavlink:7"]
-    ahead = tracker.positions(21.0)["mavlink:7"]
+    track = tracker.latest("mavlink:7")
+    ahead = tracker.positions(21.0)[track.track_id]
     assert np.linalg.norm(np.subtract(ahead, cv_target(21.0)[0])) < position_rms_m + velocity_rms_mps
     assert track.t == 20.0
 
@@ -115,18 +116,39 @@ def test_bad_sigma_and_bad_detections_are_refused_too():
     assert tracker.rejected == {"bad_sigma": 1, "not_finite": 1, "out_of_range": 1} and tracker.tracks == {}
 
 
-def test_an_identified_outlier_is_gated_and_three_in_a_row_restart_the_track():
+def test_an_identified_outlier_is_a_separate_threat_and_never_moves_the_track():
+    """A far report with a known identity (a forgery, a glitch) is kept apart: the near track stays where it is."""
     tracker = Tracker(CONFIG)
     feed_identified(tracker, np.random.default_rng(0), until=4.0)
     before = tracker.tracks["mavlink:7"]
     tracker.update(ThreatPosition(4.2, "mavlink:7", (500.0, 500.0, -5.0), "sim"))
-    assert tracker.rejected["outside_gate"] == 1 and tracker.tracks["mavlink:7"] is before
+    assert tracker.events["contradicted"] == 1 and tracker.tracks["mavlink:7"] is before
     assert np.linalg.norm(before.filter.x[:3] - cv_target(4.2)[0]) < 1.0  # the glitch did not pull it
+    assert set(tracker.positions(4.2)) == {"mavlink:7"}  # one far report is not a confirmed threat
     for k in (4.4, 4.6):
         tracker.update(ThreatPosition(k, "mavlink:7", (500.0, 500.0, -5.0), "sim"))
-    restarted = tracker.tracks["mavlink:7"]
-    assert restarted is not before and tracker.events["reinitialised"] == 1 and restarted.confirmed
-    assert restarted.filter.x[:3] == pytest.approx([500.0, 500.0, -5.0])
+    positions = tracker.positions(4.6)
+    assert set(positions) == {"mavlink:7", "mavlink:7~2"} and tracker.tracks["mavlink:7"] is before
+    assert positions["mavlink:7~2"] == pytest.approx((500.0, 500.0, -5.0))
+
+
+def test_the_contender_whose_reports_stop_is_deleted_and_the_other_kept():
+    tracker = Tracker(CONFIG)
+    feed_identified(tracker, np.random.default_rng(0), until=4.0)
+    for k in (4.2, 4.4, 4.6):
+        tracker.update(ThreatPosition(k, "mavlink:7", (500.0, 500.0, -5.0), "sim"))
+    feed_identified(tracker, np.random.default_rng(1), start=4.8, until=4.8 + CONFIG.deletion_time_s + 1.0)
+    assert set(tracker.positions(4.8 + CONFIG.deletion_time_s + 1.0)) == {"mavlink:7"}
+    assert tracker.events["deleted_stale"] == 1 and tracker.contenders == {}
+
+
+def test_the_cap_keeps_the_nearest_tracks():
+    tracker = Tracker(CONFIG, max_threats=3)
+    tracker.centre = (0.0, 0.0, 0.0)
+    for k, distance in enumerate([50.0, 10.0, 40.0, 5.0, 30.0]):
+        tracker.update(ThreatPosition(0.0, f"adsb:{k:06x}", (distance, 0.0, 0.0), "adsb"))
+    assert sorted(tracker.tracks) == ["adsb:000001", "adsb:000003", "adsb:000004"]
+    assert sorted(tracker.take_dropped()) == ["adsb:000000", "adsb:000002"] and tracker.dropped == []
 
 
 def test_two_crossing_anonymous_targets_keep_their_identities():

@@ -98,10 +98,20 @@ class TelemetryDecoder:
         friendly_systems: frozenset[int] = frozenset({GCS_SYSTEM_ID}),
         beliefs: BeliefsConfig = BeliefsConfig(),
         rejected: Counter[str] | None = None,
+        threat_icao_addresses: frozenset[int] | None = None,
+        threat_remote_ids: frozenset[str] | None = None,
     ):
         self.own_system = own_system
         self.own_component = own_component
-        self.threat_systems = threat_systems  # None: any other system that reports a position
+        # None: any other system that reports a position or forwards reports (the own system always may).
+        self.threat_systems = threat_systems
+        # The threat identities each source may name (None: any), as guardian/tracking/measurements names them.
+        self.allowed_identities: dict[str, frozenset[str] | None] = {
+            "adsb": None if threat_icao_addresses is None else frozenset(
+                measurements.adsb_identity(a) for a in threat_icao_addresses),
+            "remote_id": None if threat_remote_ids is None else frozenset(
+                f"remote_id:{uas_id}" for uas_id in threat_remote_ids),
+        }
         self.friendly_systems = friendly_systems
         self.rejected: Counter[str] = rejected if rejected is not None else Counter()
         self.identity = IdentityBelief(beliefs.identity_change_s, self.rejected)
@@ -145,7 +155,11 @@ class TelemetryDecoder:
             self.rejected["unparseable_or_unknown_message"] += 1
             return []
         if kind in THREAT_SOURCES:
-            # Receivers and sensors: whoever forwards them (the autopilot, a peripheral), the threat is elsewhere.
+            # Receivers and sensors: whoever forwards them (the autopilot, a peripheral), the threat is elsewhere;
+            # the forwarder must still be allowed to report threats.
+            if system != self.own_system and self.threat_systems is not None and system not in self.threat_systems:
+                self.rejected["threat_report_from_unlisted_system"] += 1
+                return []
             return self._threat_source(kind, message)
         if system == self.own_system and message.get_srcComponent() == self.own_component:
             self.autopilot_messages[message.get_msgId()] += 1
@@ -272,5 +286,9 @@ class TelemetryDecoder:
     def _placed(self, event, what: str) -> list:
         if event is None:
             self.rejected[f"{what}_unusable"] += 1
+            return []
+        allowed = self.allowed_identities.get(getattr(event, "source", None))
+        if allowed is not None and event.threat_id not in allowed:
+            self.rejected[f"{event.source}_identity_not_listed"] += 1
             return []
         return [event]

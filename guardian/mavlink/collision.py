@@ -8,6 +8,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig
 from guardian.events import Behaviour
+from guardian.threats import identity_of
 from guardian.tracking.prediction import predict_encounter
 
 MAX_REPORTED_S = 3600.0  # COLLISION.time_to_minimum_delta is a float; keep "never" finite for ground stations
@@ -16,7 +17,8 @@ MOVING_RESPONSES = frozenset({Behaviour.FLEE, Behaviour.PROTEAN, Behaviour.REFUG
 
 def collision_source(threat_id: str) -> tuple[int, int]:
     """COLLISION's (src, id) for a threat: MAVLink system ids and ICAO addresses as numbers, others hashed."""
-    kind, _, key = threat_id.partition(":")
+    # A contender (a report contradicting its threat's track, guardian/threats.py) reports as its identity.
+    kind, _, key = identity_of(threat_id).partition(":")
     if kind == "adsb":
         return mavlink.MAV_COLLISION_SRC_ADSB, int(key, 16) if key else 0
     if kind == "mavlink" and key.isdigit():

@@ -76,6 +76,10 @@ class RiskModel:
         if threat is None:
             threat = self.threats[threat_id] = ThreatFactors(self.config, self.start_t)
             self._changed = True
+            if len(self.threats) > self.config.max_threats:
+                # Full (threats that left the view are kept threat_timeout_s): the one unseen longest goes.
+                others = (tid for tid in self.threats if tid != threat_id)
+                del self.threats[min(others, key=lambda tid: self.threats[tid].last_seen_t)]
         if threat.observe(t, distance_m, kinematics):
             self._changed = True
 
@@ -90,6 +94,12 @@ class RiskModel:
             del self.threats[threat_id]
             self._changed = True
         return stale
+
+    def forget(self, threat_ids: list[str]) -> None:
+        """Drop these threats now (the threat picture let them go: beyond its cap)."""
+        for threat_id in threat_ids:
+            if self.threats.pop(threat_id, None) is not None:
+                self._changed = True
 
     def assess(self, t: float) -> RiskAssessment:
         last = self._last

@@ -26,7 +26,6 @@ class Track:
     status: Status = Status.TENTATIVE
     hits: int = 1  # M-of-N: detections taken ...
     chances: int = 1  # ... out of this many scans or messages since it started
-    gate_misses: int = 0  # identified only: measurements outside the gate in a row
 
     @property
     def confirmed(self) -> bool:

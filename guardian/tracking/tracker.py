@@ -5,18 +5,25 @@ Same three methods (``update``, ``positions(t)``, ``forget``), plus
 Time is an argument; there is no clock and no randomness.
 
 - Identified readings (ThreatPosition) go to the track of their threat_id,
-  creating it tentative. Out of the gate they are dropped; after
-  ``reinitialise_after`` misses in a row the track restarts at the reading
-  (its identity is certain; its state evidently was not).
+  creating it tentative. A reading outside the gate of every track of its
+  identity starts a separate, tentative track for it, a contender
+  ``<identity>~<n>`` (guardian/threats.py): a forged report placing a known
+  drone far away never moves the near track. Each reading of an identity
+  goes to the track of its identity it gates nearest to (the others' M-of-N
+  count it a miss, so a lone outlier is never confirmed); the track whose
+  reports stop is deleted as stale: evidence resolves which one was real.
+- At most ``max_threats`` tracks (and detections in a pending scan) are
+  kept, the nearest to ``centre`` (the rover) first; those dropped for the
+  cap are listed in ``dropped`` for the core.
 - Anonymous detections are collected into scans (one source, one timestamp)
   and associated by global nearest neighbour, confirmed tracks first, then
   tentative ones; what is left starts tentative tracks ``track:<n>``.
 - Every refused input is counted in ``rejected`` by reason and never reaches
   a filter: ``not_finite``, ``out_of_range`` (beyond ``max_range_m`` of home),
   ``bad_sigma``, ``negative_time_step`` (older than the track's or the source's
-  last update: out of order), ``duplicate`` (same time again), ``outside_gate``.
+  last update: out of order), ``duplicate`` (same time again).
 - ``events`` counts what happened to tracks: initiated, confirmed,
-  reinitialised, deleted_<reason>.
+  contradicted (a contender started), deleted_<reason>.
 - ``positions(t)`` first finishes any pending scan and applies the deleter at
   t, then reports every confirmed track extrapolated to t.
 """
@@ -30,6 +37,7 @@ import numpy as np
 
 from guardian.config import TrackingConfig
 from guardian.events import ThreatPosition, Vec3
+from guardian.threats import contender_id, drop_contender, farthest_beyond
 from guardian.tracking.associator import GlobalNearestNeighbour
 from guardian.tracking.deleter import Deleter
 from guardian.tracking.gate import Gate
@@ -43,8 +51,13 @@ Detection = tuple[np.ndarray, np.ndarray]  # (z, R) of one anonymous detection
 
 
 class Tracker:
-    def __init__(self, config: TrackingConfig):
+    def __init__(self, config: TrackingConfig, max_threats: int | None = None):
         self.config = config
+        self.max_threats = max_threats
+        self.centre: Vec3 = (0.0, 0.0, 0.0)  # the rover, as the core last knew it (home before that)
+        self.dropped: list[str] = []  # dropped for the cap, not yet forgotten by the risk model
+        self.contenders: dict[str, list[str]] = {}  # identity -> its contenders' track ids
+        self._next_contender = 2
         model = ConstantVelocity()
         self.predictor = Predictor()
         self.updater = Updater()
@@ -75,24 +88,40 @@ class Tracker:
             return
         z = np.array(reading.position, dtype=float)
         r = self._r(reading.source, reading.sigma_m, reading.vertical_sigma_m)
-        track = self.tracks.get(reading.threat_id)
-        if track is None:
-            self._start(reading.threat_id, True, reading.source, reading.t, z, r, reading.velocity)
+        identity = reading.threat_id
+        family = [tr for tid in (identity, *self.contenders.get(identity, ())) if (tr := self.tracks.get(tid))]
+        if not family:
+            self._start(identity, True, reading.source, reading.t, z, r, reading.velocity)
+            self._keep_nearest()
             return
-        if reading.t <= track.t:
-            self.rejected["duplicate" if reading.t == track.t else "negative_time_step"] += 1
+        behind = [track for track in family if reading.t <= track.t]
+        if len(behind) == len(family):
+            self.rejected["duplicate" if any(tr.t == reading.t for tr in behind) else "negative_time_step"] += 1
             return
-        self.predictor.predict(track, reading.t)
-        d2 = self.gate.distance2(track, z, r)
-        if self.gate.admits(d2):
-            self.updater.update(track, z, r, d2)
-            self._score(track, True)
-        else:
-            self.rejected["outside_gate"] += 1
-            track.gate_misses += 1
-            self._score(track, False)
-            if track.gate_misses >= self.config.reinitialise_after:
-                self._restart(track, z, r, reading.velocity)
+        gated = []
+        for track in family:
+            if track.t < reading.t:
+                self.predictor.predict(track, reading.t)
+                d2 = self.gate.distance2(track, z, r)
+                if self.gate.admits(d2):
+                    gated.append((d2, track))
+        chosen = gated[0] if len(gated) == 1 else min(gated, key=lambda pair: _likelihood_cost(*pair, r)) if gated else None
+        for track in family:
+            if chosen is None or track is not chosen[1]:
+                self._score(track, False)
+        if chosen is not None:
+            self.updater.update(chosen[1], z, r, chosen[0])
+            self._score(chosen[1], True)
+            return
+        # It contradicts every track of its identity: a separate threat until evidence resolves it.
+        self.events["contradicted"] += 1
+        track_id = identity
+        if identity in self.tracks:
+            track_id = contender_id(identity, self._next_contender)
+            self._next_contender += 1
+            self.contenders.setdefault(identity, []).append(track_id)
+        self._start(track_id, True, reading.source, reading.t, z, r, reading.velocity)
+        self._keep_nearest()
 
     def detect(self, t: float, position: Vec3, source: str = "obstacle", sigma_m: float | None = None) -> None:
         """One anonymous detection at a local NED ``position``; part of the scan (source, t)."""
@@ -105,10 +134,25 @@ class Tracker:
             self._finish_scan()
             self._scan_key = key
         self._scan.append((np.array(position, dtype=float), self._r(source, sigma_m, None)))
+        if self.max_threats is not None and len(self._scan) > self.max_threats:
+            # One scan of a flood: its farthest detection goes (counted as a threat dropped for the cap).
+            farthest = max(range(len(self._scan)), key=lambda k: math.dist(self._scan[k][0], self.centre))
+            del self._scan[farthest]
+            self.dropped.append(f"{source}:scan")
 
     def forget(self, track_ids: list[str]) -> None:
         for track_id in track_ids:
             self.tracks.pop(track_id, None)
+            drop_contender(self.contenders, track_id)
+
+    def latest(self, identity: str) -> Track | None:
+        """The track of ``identity`` (itself or a contender) its last report went to, confirmed ones first."""
+        family = [tr for tid in (identity, *self.contenders.get(identity, ())) if (tr := self.tracks.get(tid))]
+        return max(family, key=lambda track: (track.confirmed, track.last_update_t), default=None)
+
+    def take_dropped(self) -> list[str]:
+        dropped, self.dropped = self.dropped, []
+        return dropped
 
     # ------------------------------------------------------------ outputs
 
@@ -153,19 +197,24 @@ class Tracker:
             self.events["confirmed"] += 1
         return track
 
-    def _restart(self, track: Track, z, r, velocity) -> None:
-        fresh = self.initiator.initiate(track.track_id, track.identified, track.source, track.t, z, r, velocity)
-        fresh.status, fresh.hits, fresh.chances = track.status, track.hits, track.chances
-        self.tracks[track.track_id] = fresh
-        self.events["reinitialised"] += 1
+    def _keep_nearest(self) -> None:
+        if self.max_threats is None or len(self.tracks) <= self.max_threats:
+            return
+        gone = farthest_beyond(self.max_threats, ((tid, tr.filter.x[:3]) for tid, tr in self.tracks.items()),
+                               self.centre)
+        self.forget(gone)
+        self.dropped.extend(gone)
 
     def _score(self, track: Track, hit: bool) -> None:
         if self.initiator.score(track, hit):
             self.events["confirmed"] += 1
 
     def _delete(self, t: float) -> None:
-        for _, why in self.deleter.delete(self.tracks, t):
+        gone = self.deleter.delete(self.tracks, t)
+        for _, why in gone:
             self.events[f"deleted_{why}"] += 1
+        if gone and self.contenders:
+            self.forget([track_id for track_id, _ in gone])  # their contender entries
 
     def _finish_scan(self) -> None:
         if self._scan_key is None:
@@ -192,6 +241,7 @@ class Tracker:
             z, r = detections[k]
             self._start(f"track:{self._next_anonymous}", False, source, t, z, r)
             self._next_anonymous += 1
+        self._keep_nearest()
         self._delete(t)
 
     def _count_silent_scans(self, track: Track, source: str, t: float) -> None:
@@ -219,6 +269,12 @@ class Tracker:
             self._score(track, row in taken)
         used = {left[col] for _, col in pairs}
         return [k for k in left if k not in used]
+
+
+def _likelihood_cost(d2: float, track: Track, r: np.ndarray) -> float:
+    """-2 log-likelihood of a reading under a track, up to a constant: among an identity's tracks, one left
+    unreported (a ghost whose uncertainty grew) does not win the readings from the one being reported."""
+    return d2 + math.log(np.linalg.det(track.filter.P[:3, :3] + r))
 
 
 __all__ = ["Tracker"]

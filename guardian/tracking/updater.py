@@ -12,4 +12,3 @@ class Updater:
         """Kalman update at the track's time; ``distance2`` (the gate's NIS) drives adaptive noise."""
         track.filter.update(z, r, distance2)
         track.last_update_t = track.t
-        track.gate_misses = 0
