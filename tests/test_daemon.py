@@ -83,3 +83,21 @@ def test_run_advisory_flag_reaches_the_daemon_config(monkeypatch, flags, advisor
     assert result.exit_code == 0, result.output
     (config,) = seen
     assert config.daemon.commands.advisory is advisory
+
+
+def test_protean_randomness_is_seeded_from_the_os_and_the_seed_recorded_for_replay(tmp_path):
+    from guardian.replay import recorded_config
+
+    first, second = Daemon(GuardianConfig(), MemoryLink()), Daemon(GuardianConfig(), MemoryLink(), log_dir=tmp_path)
+    assert first.seed != second.seed  # 64 bits from the OS: equal once in 2^64
+    assert Daemon(GuardianConfig(), MemoryLink(), seed=7).seed == 7  # an explicit seed is kept
+
+    async def briefly():
+        running = asyncio.create_task(second.run())
+        await asyncio.sleep(0.2)
+        second.stopping.set()
+        return await asyncio.wait_for(running, 5)
+
+    assert asyncio.run(briefly()) == 0
+    config, seed = recorded_config(tmp_path)
+    assert seed == second.seed and config == second.config  # what `guardian replay` seeds its service with

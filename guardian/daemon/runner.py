@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import secrets
 import signal
 import time
 from dataclasses import dataclass, field
@@ -37,6 +38,7 @@ from guardian.polling import PollSchedule
 from guardian.service import POLL_PERIOD_S, GuardianService
 
 log = logging.getLogger("guardian.daemon")
+SEED_BITS = 64  # numpy's generators take any non-negative int; 64 bits fit the JSON log exactly
 
 
 def signing_timestamp_now() -> int:
@@ -51,11 +53,15 @@ class Daemon:
     connect: str | Link
     threats: str | Link | None = None
     log_dir: Path | None = None
-    seed: int = 0
+    # Seeds protean flight's randomness. None: drawn from the OS, so a pursuer cannot learn guardian's
+    # "random" headings from another run; it is written at the top of the decision log, so replay reproduces.
+    seed: int | None = None
     service: GuardianService = field(init=False)
     failure: BaseException | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
+        if self.seed is None:
+            self.seed = secrets.randbits(SEED_BITS)
         self.service = GuardianService(self.config, np.random.default_rng(self.seed), signing_timestamp_now())
         # Each link by its role: the service gives each its own framer and rules (guardian/mavlink/links.py).
         self.links: dict[str, Link] = {LinkRole.AUTOPILOT.value: _link(self.connect)}
@@ -79,6 +85,7 @@ class Daemon:
         self.decisions = DecisionLog.open(self.log_dir / "decisions.jsonl")
         # What replay needs to take the same decisions: the configuration and the seed.
         self.decisions.write({"kind": "config", "seed": self.seed, "config": self.config.model_dump(mode="json")})
+        log.info("decision log %s (seed %d)", self.log_dir / "decisions.jsonl", self.seed)
 
     def _stamp_us(self) -> int:
         """Monotonic time on the Unix epoch, in whole microseconds.
