@@ -68,7 +68,8 @@ def readiness(service: GuardianService, seconds: float) -> dict:
     streams = {w.name: {"asked": w.asked, "answer": w.answer,
                         "last_window_hz": None if w.measured_hz is None else round(w.measured_hz, 2)} for w in asked}
     rejected = dict(service.rejected) | dict(core.rejected)  # the beliefs', commander's and downloads' too
-    for key in ("bad_data", "unknown_message_id", "unsigned_or_badly_signed", "garbage_bytes"):
+    for key in ("bad_data", "unknown_message_id", "unsigned_or_badly_signed", "garbage_bytes",
+                "notices_held_back", "decision_records_held_back"):  # floods: what the budgets held back
         if counters[key]:
             rejected[key] = counters[key]
     for role, reader in service.links.items():  # what each link refused, by cause (guardian/mavlink/links.py)

@@ -362,6 +362,7 @@ class LinkConfig(Frozen):
     friendly_systems: tuple[int, ...] = (255,)  # ground stations are not threats
     heartbeat_period_s: float = Field(1.0, gt=0)
     collision_period_s: float = Field(1.0, gt=0)  # COLLISION per tracked threat
+    collision_max_threats: int = Field(8, ge=1, le=255)  # ... for at most this many, the riskiest (nearest) first
     refusal_notice_period_s: float = Field(5.0, gt=0)  # refused packets: one STATUSTEXT per cause per period
 
 
@@ -439,6 +440,9 @@ class DaemonConfig(Frozen):
     signing: SigningConfig = SigningConfig()
     # Decision records: every change (a factor's value, behaviour, intents), else one per this period.
     decision_log_period_s: float = Field(0.2, ge=0)
+    # ... at most this many a second (on the autopilot's clock), so a flood of threats or changes cannot
+    # flood the log; a record after some were held back says how many in "unrecorded".
+    decision_log_max_per_s: float = Field(50.0, gt=0)
     goal: LatLon | None = None  # overrides the mission's last waypoint
     refuges: tuple[LatLon, ...] | None = None  # override the rally points
 

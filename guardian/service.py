@@ -27,6 +27,7 @@ from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionS
 from guardian.mavlink.collision import collision_reports
 from guardian.mavlink.commander import CommandingConfig, RoverCommander, ack_addressed_to, unsupported_autopilot
 from guardian.mavlink.links import open_links
+from guardian.mavlink.notices import NoticeBudget, TokenBucket
 from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic
 from guardian.polling import POLL_PERIOD_US
@@ -105,6 +106,11 @@ class GuardianService:
         self.last_decision_t = 0.0
         self.last_record_t = float("-inf")
         self._commands_logged = 0
+        # Floods: STATUSTEXT and decision records are budgeted (guardian/mavlink/notices.py); what is held
+        # back is counted and said as one summary, or folded into the next decision record.
+        self.notice_budget = NoticeBudget(link.refusal_notice_period_s)
+        self.record_budget = TokenBucket(daemon.decision_log_max_per_s, 1.0 / daemon.decision_log_max_per_s)
+        self._unrecorded = 0  # decisions that changed something but found the record budget spent
 
     def _setup_signing(self, timestamp: int) -> None:
         signing = self.config.daemon.signing
@@ -308,11 +314,19 @@ class GuardianService:
         rescored = self.core.assessment.contributions != assessment_before.contributions
         due = event.t - self.last_record_t >= self.config.daemon.decision_log_period_s - 1e-9
         if intents or behaviour != self.behaviour or rescored or (isinstance(event, OwnState) and due):
-            # A record whenever anything changed, and otherwise at the log period (paths for the plots).
-            record = self.core.record(event.t, intents)
-            record["link_t"] = now
-            self.records.append(record)
-            self.last_record_t = event.t
+            # A record whenever anything changed, and otherwise at the log period (paths for the plots),
+            # within daemon.decision_log_max_per_s: a flood of threats must not make the log a flood.
+            if self.record_budget.take(event.t):
+                record = self.core.record(event.t, intents)
+                record["link_t"] = now
+                if self._unrecorded:
+                    record["unrecorded"] = self._unrecorded  # changes since the last record, not written
+                    self._unrecorded = 0
+                self.records.append(record)
+                self.last_record_t = event.t
+            else:
+                self._unrecorded += 1
+                self.counters["decision_records_held_back"] += 1
         if behaviour != self.behaviour:
             self._behaviour_changed(behaviour, now)
         if intents and self.commanding:
@@ -370,6 +384,9 @@ class GuardianService:
             self.next_collision_at = now + self.config.daemon.link.collision_period_s
         self.commander.poll(now)
         self._flush_commander(now)
+        held_back = self.notice_budget.summary(now)
+        if held_back is not None:
+            self._say(held_back, now, "warning")
 
     def _check_health(self, now: float) -> None:
         if self.started_at is None:
@@ -414,6 +431,12 @@ class GuardianService:
     # ------------------------------------------------------------ output
 
     def _notice(self, text: str, now: float, severity: str = "info") -> None:
+        if not self.notice_budget.allow(text, severity, now):
+            self.counters["notices_held_back"] += 1
+            return
+        self._say(text, now, severity)
+
+    def _say(self, text: str, now: float, severity: str) -> None:
         message = f"guardian: {text}"
         self.records.append({"kind": "status", "link_t": now, "t": self.decoder.autopilot_t, "text": message})
         self._send([mavlink.MAVLink_statustext_message(SEVERITY[severity], message[:STATUSTEXT_LEN].encode(), 0, 0)])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import zlib
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -26,18 +27,30 @@ def collision_source(threat_id: str) -> tuple[int, int]:
     return mavlink.MAV_COLLISION_SRC_MAVLINK_GPS_GLOBAL_INT, zlib.crc32(threat_id.encode())
 
 
+def riskiest(core, limit: int) -> list[tuple[str, float]]:
+    """The ``limit`` threats in view with the highest risk, the nearest first among equals, with their risk."""
+    own = core.own.position
+    ranked = []
+    for threat_id, position in core.threat_positions.items():
+        factors = core.risk.threats.get(threat_id)
+        risk = sum(factors.weighted().values()) if factors is not None else 0.0
+        ranked.append((-risk, math.dist(own, position), threat_id))
+    ranked.sort()
+    return [(threat_id, -negative_risk) for negative_risk, _, threat_id in ranked[:limit]]
+
+
 def collision_reports(core, config: GuardianConfig) -> list:
-    """One COLLISION per threat in view: its level, and when and how close it will pass if nothing changes."""
+    """One COLLISION per threat in view (the riskiest ``collision_max_threats`` of them): its level, and when and
+    how close it will pass if nothing changes."""
     own = core.own
     velocities = core.threats.velocities(core.decided_t)
     flee = config.trigger.thresholds.flee
     capture = config.risk.closing.capture_radius_m
     reports = []
-    for threat_id, position in core.threat_positions.items():
+    for threat_id, risk in riskiest(core, config.daemon.link.collision_max_threats):
+        position = core.threat_positions[threat_id]
         prediction = predict_encounter(own.position, own.velocity, position,
                                        velocities.get(threat_id, (0.0, 0.0, 0.0)), capture)
-        factors = core.risk.threats.get(threat_id)
-        risk = sum(factors.weighted().values()) if factors is not None else 0.0
         level = (mavlink.MAV_COLLISION_THREAT_LEVEL_HIGH if flee is not None and risk >= flee
                  else mavlink.MAV_COLLISION_THREAT_LEVEL_LOW if risk > 0.0
                  else mavlink.MAV_COLLISION_THREAT_LEVEL_NONE)

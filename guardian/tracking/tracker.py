@@ -94,18 +94,22 @@ class Tracker:
             self._start(identity, True, reading.source, reading.t, z, r, reading.velocity)
             self._keep_nearest()
             return
-        behind = [track for track in family if reading.t <= track.t]
-        if len(behind) == len(family):
-            self.rejected["duplicate" if any(tr.t == reading.t for tr in behind) else "negative_time_step"] += 1
+        # Judged on each track's last measurement, not the time it was last predicted to: a contradicting
+        # report that moved the prediction of the real track to t must not make the real report at t a duplicate.
+        eligible = [track for track in family if track.last_update_t < reading.t and track.t <= reading.t]
+        if not eligible:
+            self.rejected["duplicate" if any(tr.last_update_t == reading.t for tr in family)
+                          else "negative_time_step"] += 1
             return
         gated = []
-        for track in family:
-            if track.t < reading.t:
-                self.predictor.predict(track, reading.t)
-                d2 = self.gate.distance2(track, z, r)
-                if self.gate.admits(d2):
-                    gated.append((d2, track))
-        chosen = gated[0] if len(gated) == 1 else min(gated, key=lambda pair: _likelihood_cost(*pair, r)) if gated else None
+        for track in eligible:
+            self.predictor.predict(track, reading.t)
+            d2 = self.gate.distance2(track, z, r)
+            if self.gate.admits(d2):
+                gated.append((d2, track))
+        chosen = None
+        if gated:
+            chosen = gated[0] if len(gated) == 1 else min(gated, key=lambda pair: _likelihood_cost(*pair, r))
         for track in family:
             if chosen is None or track is not chosen[1]:
                 self._score(track, False)
