@@ -9,9 +9,10 @@ Time is an argument; there is no clock and no randomness.
   identity starts a separate, tentative track for it, a contender
   ``<identity>~<n>`` (guardian/threats.py): a forged report placing a known
   drone far away never moves the near track. Each reading of an identity
-  goes to the track of its identity it gates nearest to (the others' M-of-N
-  count it a miss, so a lone outlier is never confirmed); the track whose
-  reports stop is deleted as stale: evidence resolves which one was real.
+  goes to the first of its tracks (oldest first) whose gate admits it (the
+  others' M-of-N count it a miss, so a lone outlier is never confirmed); the
+  track whose reports stop is deleted as stale: evidence resolves which one
+  was real.
 - At most ``max_threats`` tracks (and detections in a pending scan) are
   kept, the nearest to ``centre`` (the rover) first; those dropped for the
   cap are listed in ``dropped`` for the core.
@@ -101,15 +102,15 @@ class Tracker:
             self.rejected["duplicate" if any(tr.last_update_t == reading.t for tr in family)
                           else "negative_time_step"] += 1
             return
-        gated = []
+        # The first track of the identity (oldest first) whose gate admits the reading takes it: contenders
+        # never take readings from the established track, which evolves as if they did not exist.
+        chosen = None
         for track in eligible:
             self.predictor.predict(track, reading.t)
             d2 = self.gate.distance2(track, z, r)
             if self.gate.admits(d2):
-                gated.append((d2, track))
-        chosen = None
-        if gated:
-            chosen = gated[0] if len(gated) == 1 else min(gated, key=lambda pair: _likelihood_cost(*pair, r))
+                chosen = (d2, track)
+                break
         for track in family:
             if chosen is None or track is not chosen[1]:
                 self._score(track, False)
@@ -273,12 +274,6 @@ class Tracker:
             self._score(track, row in taken)
         used = {left[col] for _, col in pairs}
         return [k for k in left if k not in used]
-
-
-def _likelihood_cost(d2: float, track: Track, r: np.ndarray) -> float:
-    """-2 log-likelihood of a reading under a track, up to a constant: among an identity's tracks, one left
-    unreported (a ghost whose uncertainty grew) does not win the readings from the one being reported."""
-    return d2 + math.log(np.linalg.det(track.filter.P[:3, :3] + r))
 
 
 __all__ = ["Tracker"]
