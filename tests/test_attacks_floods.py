@@ -94,6 +94,8 @@ def test_a_flood_of_ten_thousand_forged_threats_is_bounded_and_the_near_drone_st
     records = [r for r in service.records if r.get("kind") == "decision"]
     assert max(len(r["threats"]) for r in records) <= cap
     assert max(collisions.values()) <= config.daemon.link.collision_max_threats / config.daemon.link.collision_period_s
+    # The flood was over more than 10 s before the encounter ended: everything it brought has expired.
+    assert set(service.core.threats.tracks) == {"mavlink:2"} and set(service.core.risk.threats) <= {"mavlink:2"}
 
 
 def test_the_decision_log_keeps_its_budget_under_a_flood_of_changes():
