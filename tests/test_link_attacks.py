@@ -13,7 +13,9 @@ from .guardian_sim_pair import GuardianSimPair
 from .signing_helpers import KEY, WRONG_KEY, heartbeat, poison, sign, signed
 from .test_campaign import PAPER
 
-CAMPAIGN = load_campaign(PAPER)
+# Set 10 in the paper's world as first modelled (the efficacy suite's), where configuration A saves the
+# rover; the calibrated paper world (config/paper-2017.toml) moves that set and A is caught there.
+CAMPAIGN = load_campaign(PAPER.parent / "efficacy/paper.toml")
 SET = 10
 
 
