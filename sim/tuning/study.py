@@ -166,7 +166,7 @@ def best_preset_toml(plan: TunePlan, trial, out: Path) -> str:
     for key in plan.space:
         table, _, leaf = key.rpartition(".")
         tables.setdefault(table, {})[leaf] = trial.params[key]
-    for table, values in tables.items():
+    for table, values in sorted(tables.items()):  # a table before its sub-tables, for the reader
         lines.append("")
         lines.append(f"[{table}]")
         lines.extend(f"{leaf} = {_toml_value(value)}" for leaf, value in values.items())
