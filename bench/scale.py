@@ -109,7 +109,8 @@ def main() -> None:
     rss_mb, rss_wall = client_rss_mb(args.rss_encounters, workers)
     print(f"client RSS after {args.rss_encounters} encounters on {workers} Dask workers: {rss_mb:.0f} MB "
           f"({rss_wall:.0f} s)", file=sys.stderr)
-    per_worker = dask_n / workers
+    # What one worker does alone: on a cluster of dedicated cores, each worker's own rate.
+    per_worker = dask_1
     result = {
         "pool_encounters_per_s": round(pool_n, 1),
         "dask_encounters_per_s": round(dask_n, 1),
