@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import math
 
-from guardian.mavlink.commander import mode_name, unsupported_autopilot
-from guardian.mavlink.streams import parameter_hint
+from guardian.mavlink.profiles import autopilot_name, choose_profile
 from guardian.service import GuardianService
 
 MIN_RATE_SPAN_S = 0.5  # a shorter run of own states is too short to time
@@ -33,13 +32,13 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         autopilot = f"no HEARTBEAT from system {link.system_id} component {link.autopilot_component}"
         problems.append(autopilot)
     else:
-        unsupported = unsupported_autopilot(status)
-        kind = unsupported or "ArduPilot Rover"
-        mode = mode_name(status.mode) if unsupported is None else f"custom mode {status.mode}"
+        profile = choose_profile(status.autopilot, status.vehicle_type)
+        kind = profile.name if profile is not None else autopilot_name(status.autopilot, status.vehicle_type)
+        mode = profile.mode_name(status.mode) if profile is not None else f"custom mode {status.mode}"
         autopilot = (f"{kind}, {'armed' if status.armed else 'disarmed'}, {mode}, "
                      f"{counters['autopilot_heartbeats'] / seconds:.1f} Hz heartbeat")
-        if unsupported is not None:
-            problems.append(f"no command profile for {unsupported}: guardian could only advise")
+        if profile is None:
+            problems.append(f"no command profile for {kind}: guardian could only advise")
     wanted_hz = config.streams.position_hz
     own_count = counters["own_states"]
     own_hz = own_count / seconds
@@ -80,7 +79,7 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         "autopilot": autopilot,
         "own_state": own_state,
         "streams_asked": streams,
-        "streams_hint": parameter_hint({w.msg_id: w.hz for w in asked}),
+        "streams_hint": "" if service.profile is None else service.profile.stream_hint({w.msg_id: w.hz for w in asked}),
         "home": None if home is None else [round(home.lat_deg, 7), round(home.lon_deg, 7), round(home.alt_m, 1)],
         "mission": None if core.goal is None else {"goal_north_east_m": [round(v, 1) for v in core.goal]},
         "refuges": len(core.refuges),
@@ -99,11 +98,11 @@ def beliefs(service: GuardianService) -> dict:
     return {
         "identity": decoder.identity.state,
         "mode": decoder.identity.state if mode is None else
-        f"{mode_name(mode.mode)}, {'armed' if mode.armed else 'disarmed'} ({service.mode.state})",
+        f"{service.commander.mode_name(mode.mode)}, {'armed' if mode.armed else 'disarmed'} ({service.mode.state})",
         "clock": f"{decoder.clock.state}, {decoder.reboots} reboot(s)",
         "home": decoder.places.state,
         "battery": f"{battery.state}, from {battery.source(service.polled_at or 0.0) or 'no streamed source yet'}",
-        # GUIDED targets are confirmed by it (ArduPilot: SRn_EXT_STAT); without it they are only resent.
+        # Targets are confirmed by it (the profile says what streams it); without it they are only resent.
         "target_feedback": "POSITION_TARGET_GLOBAL_INT seen" if service.commander.feedback_seen else "none seen",
     }
 
@@ -118,7 +117,7 @@ def format_readiness(report: dict) -> str:
         f"autopilot: {report['autopilot']}",
         f"own state: {report['own_state']}",
         f"asked for: {asked or 'nothing (all arrived unasked)'}",
-        *([f"           on ArduPilot, {report['streams_hint']} on this port would send them unasked"]
+        *([f"           {report['streams_hint']} on this port would send them unasked"]
           if report["streams_hint"] else []),
         f"home:      {'-' if home is None else f'{home[0]:.7f}, {home[1]:.7f}, {home[2]:.1f} m'}",
         f"goal:      {'-' if goal is None else f'{goal[0]:.1f} m north, {goal[1]:.1f} m east of home'}",

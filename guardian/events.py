@@ -118,14 +118,14 @@ Event = OwnState | ThreatPosition | ThreatDetection | MissionGoal | Refuges | Ti
 
 @dataclass(frozen=True, slots=True)
 class ResumeTask:
-    """Hand the rover back to its own task (ArduPilot: the mode taken over, e.g. AUTO)."""
+    """Hand the rover back to its own task (the mode taken over from, e.g. a mission)."""
 
     behaviour: Behaviour = Behaviour.GOAL
 
 
 @dataclass(frozen=True, slots=True)
 class GoTo:
-    """Drive to ``target`` (north, east) at ``speed_mps`` (ArduPilot: GUIDED + DO_CHANGE_SPEED)."""
+    """Drive to ``target`` (north, east) at ``speed_mps`` (how, the command profile says: guardian/mavlink/profiles/)."""
 
     target: Vec2
     speed_mps: float
@@ -134,14 +134,14 @@ class GoTo:
 
 @dataclass(frozen=True, slots=True)
 class Hold:
-    """Stop and stay still (ArduPilot: HOLD)."""
+    """Stop and stay still (the firmware's Hold)."""
 
     behaviour: Behaviour = Behaviour.THANATOSIS
 
 
 @dataclass(frozen=True, slots=True)
 class ReleaseParcel:
-    """Drop the payload (ArduPilot: DO_GRIPPER release). Sent at most once."""
+    """Drop the payload (DO_GRIPPER release). Sent at most once."""
 
     behaviour: Behaviour = Behaviour.AUTOTOMY
 

@@ -25,8 +25,9 @@ from guardian.core import GuardianCore
 from guardian.events import Behaviour, GoTo, Hold, OwnState, ThreatDetection, ThreatPosition, Tick, Vec2
 from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionState, TelemetryDecoder
 from guardian.mavlink.collision import collision_reports
-from guardian.mavlink.commander import CommandingConfig, RoverCommander, ack_addressed_to, unsupported_autopilot
+from guardian.mavlink.commander import Commander, CommandingConfig, ack_addressed_to
 from guardian.mavlink.links import open_links
+from guardian.mavlink.profiles import CommandProfile, autopilot_name, choose_profile
 from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic
 from guardian.polling import POLL_PERIOD_US
@@ -65,13 +66,13 @@ class GuardianService:
         self.own = OwnPositionBelief(daemon.safety.stale_telemetry_s, self.rejected)
         self.core = GuardianCore(config, rng)
         commands = daemon.commands
-        self.commander = RoverCommander(
-            CommandingConfig(link.system_id, link.autopilot_component, commands.ack_timeout_s, commands.ack_attempts,
-                             commands.on_failure, commands.target_confirm_s, commands.mode_evidence_s,
-                             beliefs.mode_confirm_s + 1.0),
-            to_global=lambda target: self.places.to_global(target),
-            rejected=self.rejected,
-        )
+        self.commanding_config = CommandingConfig(
+            link.system_id, link.autopilot_component, commands.ack_timeout_s, commands.ack_attempts,
+            commands.on_failure, commands.target_confirm_s, commands.mode_evidence_s, beliefs.mode_confirm_s + 1.0)
+        # The command profile fits the autopilot's first HEARTBEAT (guardian/mavlink/profiles/); until then
+        # (and for an autopilot none fits) the firmware-neutral commander, which is never handed an intent.
+        self.profile: CommandProfile | None = None
+        self.commander = Commander(self.commanding_config, to_global=self.to_global, rejected=self.rejected)
         self.places = Places(daemon, self.decoder.places, lambda: self.decoder.autopilot_t,
                              lambda event: self.core.handle(event, event.t), lambda: (self.core.goal, self.core.refuges),
                              self._restore_place, self.rejected)
@@ -209,19 +210,32 @@ class GuardianService:
             self._start_downloads(now)
             if self.advisory is not None:
                 self._advise(self.advisory, now, "notice")  # as asked: worth a line, not an alarm
-        unsupported = unsupported_autopilot(status)
-        if unsupported is not None:
+        profile = choose_profile(status.autopilot, status.vehicle_type)
+        if profile is None:
             self.autopilot_status = status
             if self.advisory is None:
-                self.advisory = f"no command profile for {unsupported}"
+                self.advisory = f"no command profile for {autopilot_name(status.autopilot, status.vehicle_type)}"
                 self.counters["unsupported_autopilot"] += 1
                 self._advise(self.advisory, now, "critical")
             return  # its mode numbers mean something else: the commander must not read them
+        if profile is not self.profile:
+            self._use_profile(profile, now)
         self.mode.expected = self.commander.requested_mode
         # Confirmation windows run on the autopilot's clock, which counts its heartbeats (a simulator
         # run faster than real time sends them faster), not on the link's.
         self.mode.heartbeat(ModeReading(status.mode, status.armed), self.decoder.clock.extrapolate(now))
         self._mode_settled(status, now)
+
+    def _use_profile(self, profile: CommandProfile, now: float) -> None:
+        """Command this autopilot as its firmware wants (the first HEARTBEAT, or a new identity's)."""
+        # A new commander, also for another firmware after an identity change: what the old one held was
+        # in the old firmware's numbers.
+        self.profile = profile
+        self.commander = profile.commander(self.commanding_config, self.to_global, self.rejected)
+        self._commands_logged = 0
+        if self.streams is not None:
+            self.streams.stream_groups, self.streams.rates_hint = profile.stream_groups, profile.rates_hint
+        self.records.append({"kind": "profile", "link_t": now, "t": self.decoder.autopilot_t, "name": profile.name})
 
     def _mode_settled(self, status: AutopilotStatus | None, now: float) -> None:
         """Hand what the mode belief now holds to the commander, if it changed."""
@@ -246,7 +260,7 @@ class GuardianService:
     @property
     def commanding(self) -> bool:
         """Whether guardian may command the autopilot now: not advisory, not degraded."""
-        return self.advisory is None and self.degraded is None
+        return self.advisory is None and self.degraded is None and self.profile is not None
 
     def _link_message(self, message, now: float) -> None:
         kind = message.get_type()
@@ -382,7 +396,7 @@ class GuardianService:
             self.degraded = problem
             self.records.append({"kind": "degraded", "link_t": now, "t": self.decoder.autopilot_t, "reason": problem})
             self._notice(f"degraded: {problem}", now, "critical")
-            if safety.degraded_action == "hold" and self.advisory is None:
+            if safety.degraded_action == "hold" and self.advisory is None and self.profile is not None:
                 self.commander.hold_now(self.decoder.autopilot_t, now, problem)
         elif problem is None and self.degraded is not None:
             self.records.append({"kind": "recovered", "link_t": now, "t": self.decoder.autopilot_t})

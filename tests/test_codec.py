@@ -11,6 +11,8 @@ from guardian.mavlink.codec import AutopilotStatus, MissionState, TelemetryDecod
 
 from .mavlink_helpers import HOME, global_position, heartbeat, home_position, received
 
+ARDUPILOT_ROVER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER)
+
 
 def decode(decoder, message, now=None):
     """The decoder's answer to ``message`` at link time ``now``: by default, an own position's own stamp (no latency)."""
@@ -58,8 +60,8 @@ def test_battery_from_battery_status_rides_on_own_state():
 
 def test_heartbeat_reports_mode_and_arming():
     decoder = TelemetryDecoder()
-    assert decode(decoder, received(heartbeat(mode=15, armed=True))) == [AutopilotStatus(15, True)]
-    assert decode(decoder, received(heartbeat(mode=4, armed=False))) == [AutopilotStatus(4, False)]
+    assert decode(decoder, received(heartbeat(mode=15, armed=True))) == [AutopilotStatus(15, True, *ARDUPILOT_ROVER)]
+    assert decode(decoder, received(heartbeat(mode=4, armed=False))) == [AutopilotStatus(4, False, *ARDUPILOT_ROVER)]
 
 
 def test_mission_current_reports_the_total():

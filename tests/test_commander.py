@@ -3,10 +3,13 @@
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.events import Behaviour, GoTo, Hold, ReleaseParcel, ResumeTask
-from guardian.mavlink.ardupilot import POSITION_ONLY, RoverMode
+from guardian.mavlink.profiles.ardupilot_rover import POSITION_ONLY, RoverMode
 from guardian.mavlink.codec import AutopilotStatus
-from guardian.mavlink.commander import CommandingConfig, RoverCommander, ack_addressed_to
+from guardian.mavlink.commander import CommandingConfig, ack_addressed_to
+from guardian.mavlink.profiles.ardupilot_rover import ArduPilotRoverCommander as RoverCommander
 from guardian.mavlink.units import Geodetic, geodetic_from_ned
+
+ARDUPILOT_ROVER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER)
 
 HOME = Geodetic(51.5, -2.6, 10.0)
 FLEE = GoTo((3.0, 4.0), 1.0, Behaviour.FLEE)
@@ -14,7 +17,7 @@ FLEE = GoTo((3.0, 4.0), 1.0, Behaviour.FLEE)
 
 def commander(**config):
     c = RoverCommander(CommandingConfig(**config), to_global=lambda ne: geodetic_from_ned(ne[0], ne[1], 0.0, HOME))
-    c.on_status(AutopilotStatus(RoverMode.AUTO, True), 0.0)
+    c.on_status(AutopilotStatus(RoverMode.AUTO, True, *ARDUPILOT_ROVER), 0.0)
     return c
 
 
@@ -50,7 +53,7 @@ def guided(c):
     c.apply([FLEE], 10.0, 0.0)
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
     c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED), 0.2)
-    c.on_status(AutopilotStatus(RoverMode.GUIDED, True), 0.3)
+    c.on_status(AutopilotStatus(RoverMode.GUIDED, True, *ARDUPILOT_ROVER), 0.3)
     c.take_outgoing()
 
 
@@ -73,7 +76,7 @@ def test_resume_hands_back_the_mode_taken_over():
 def test_a_person_changing_the_mode_is_respected():
     c = commander()
     guided(c)
-    c.on_status(AutopilotStatus(RoverMode.MANUAL, True), 3.0)  # someone took the sticks
+    c.on_status(AutopilotStatus(RoverMode.MANUAL, True, *ARDUPILOT_ROVER), 3.0)  # someone took the sticks
     assert c.overridden and any("someone else" in n for n in c.notices)
     c.apply([GoTo((6.0, 6.0), 1.0, Behaviour.PROTEAN)], 13.0, 3.5)
     c.apply([ResumeTask()], 14.0, 4.0)
@@ -115,7 +118,7 @@ def test_a_denial_the_heartbeats_contradict_is_taken_as_done():
     c.apply([FLEE], 10.0, 0.0)
     c.take_outgoing()
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_DENIED), 0.1)  # forged, or crossed
-    c.on_status(AutopilotStatus(RoverMode.GUIDED, True), 0.8)  # the mode belief: the autopilot is in GUIDED
+    c.on_status(AutopilotStatus(RoverMode.GUIDED, True, *ARDUPILOT_ROVER), 0.8)  # the mode belief: the autopilot is in GUIDED
     assert [m[0] for m in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT", mavlink.MAV_CMD_DO_CHANGE_SPEED]
     assert c.owned_mode == RoverMode.GUIDED and c.rejected["command_ack_contradicted_by_heartbeat"] == 1
 

@@ -8,11 +8,13 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from guardian.config import GuardianConfig
 from guardian.events import Behaviour
 from guardian.mavlink.codec import AutopilotStatus
-from guardian.mavlink.commander import unsupported_autopilot
+from guardian.mavlink.profiles import unsupported_autopilot
 from guardian.service import GuardianService
 
 from . import scripted
 from .scripted import ROVER, ScriptedAutopilot, approach, commands
+
+ARDUPILOT_ROVER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER)
 
 PX4 = (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER)
 ARDUCOPTER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_QUADROTOR)
@@ -32,7 +34,7 @@ def texts(messages):
     (AutopilotStatus(0, True, *ARDUCOPTER), "ArduPilot QUADROTOR"),
     (AutopilotStatus(0, True, 99, 77), "MAV_AUTOPILOT 99 MAV_TYPE 77"),
     (AutopilotStatus(0, True, *ARDUPILOT_BOAT), None),
-    (AutopilotStatus(0, True), None),
+    (AutopilotStatus(0, True, *ARDUPILOT_ROVER), None),
 ])
 def test_only_ardupilot_rovers_and_boats_have_a_command_profile(status, name):
     assert unsupported_autopilot(status) == name

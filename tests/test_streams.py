@@ -5,6 +5,7 @@ from collections import Counter
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import GuardianConfig
+from guardian.mavlink.profiles.ardupilot_rover import PROFILE as ARDUPILOT
 from guardian.mavlink.streams import StreamRequester
 
 from .guardian_sim_pair import GuardianSimPair
@@ -22,6 +23,8 @@ class Watch:
     """A StreamRequester and the running count of what the autopilot sent, as the decoder keeps it."""
 
     def __init__(self, wanted, **options):
+        # As the service sets it up for ArduPilot Rover: its stream groups and its hint.
+        options = {"stream_groups": ARDUPILOT.stream_groups, "rates_hint": ARDUPILOT.rates_hint} | options
         self.requester = StreamRequester(wanted, **options)
         self.arrived: Counter[int] = Counter()
 
@@ -132,7 +135,7 @@ def test_a_port_with_no_streams_is_brought_to_life_and_the_encounter_runs():
 
 
 def test_the_parameter_hint_names_each_ardupilot_group_once_at_its_highest_rate():
-    from guardian.mavlink.streams import parameter_hint
+    from guardian.mavlink.profiles.ardupilot_rover import parameter_hint
 
     assert parameter_hint({POSITION: 10.0, STATUS: 1.0, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 2.0}) == (
         "SRn_POSITION >= 10, SRn_EXT_STAT >= 2")

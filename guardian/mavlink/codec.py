@@ -62,13 +62,14 @@ class AutopilotStatus:
     """The autopilot's HEARTBEAT: its mode (custom_mode), whether it is armed, and what it is.
 
     ``autopilot`` (MAV_AUTOPILOT) and ``vehicle_type`` (MAV_TYPE) say how to read
-    the mode: custom_mode 4 is HOLD on ArduPilot Rover but GUIDED on ArduCopter.
+    the mode: only the command profile that fits them knows what the number means
+    (guardian/mavlink/profiles/), so they have no default.
     """
 
     mode: int
     armed: bool
-    autopilot: int = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-    vehicle_type: int = mavlink.MAV_TYPE_GROUND_ROVER
+    autopilot: int
+    vehicle_type: int
 
 
 @dataclass(frozen=True, slots=True)

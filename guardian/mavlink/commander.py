@@ -1,21 +1,25 @@
-"""Intents to ArduPilot Rover commands, sans-I/O: ordered, acknowledged, confirmed, retried, and polite.
+"""Intents to autopilot commands, sans-I/O: ordered, acknowledged, confirmed, retried, and polite.
 
-- flee / protean / refuge (GoTo): DO_SET_MODE GUIDED, then
-  SET_POSITION_TARGET_GLOBAL_INT with the position-only type mask, then
-  DO_CHANGE_SPEED (entering GUIDED resets the speed, and Rover takes a speed
-  only once GUIDED has a destination); later GoTos send only what changed.
-- thanatosis (Hold): DO_SET_MODE HOLD. autotomy (ReleaseParcel): DO_GRIPPER release.
-- the task (ResumeTask): DO_SET_MODE back to the mode taken over from (the
-  mode guardian *believed* the rover in at take-over, never a HEARTBEAT's
-  say-so), but only while the guardian still owns the mode; if a person
-  changed it meanwhile the guardian leaves it alone and says so.
+This is the firmware-neutral half. What a firmware's commands look like (which
+mode drives to a target, how a mode change is asked for, what a target is sent
+as) lives in its command profile, one module each under
+``guardian/mavlink/profiles/``; a profile's commander subclasses
+:class:`Commander` and fills in ``_goto``, ``_hold``, ``_set_mode`` and
+``mode_name``. What every profile shares:
 
-Every COMMAND_LONG waits for its COMMAND_ACK: resent every ``ack_timeout_s``
-with the confirmation field counting up (the MAVLink command protocol), and
-after ``ack_attempts`` sends it is reported as TIMEOUT. Only an ACK for the
-command in flight counts; the service drops ACKs addressed to another system
-or component first (:func:`ack_addressed_to`, as MAVSDK's
-``MavlinkCommandSender::receive_command_ack``).
+- the task (ResumeTask): back to the mode taken over from (the mode guardian
+  *believed* the rover in at take-over, never a HEARTBEAT's say-so), but only
+  while the guardian still owns the mode; if a person changed it meanwhile the
+  guardian leaves it alone and says so. autotomy (ReleaseParcel): DO_GRIPPER
+  release (common.xml).
+
+Every COMMAND_LONG / COMMAND_INT waits for its COMMAND_ACK: resent every
+``ack_timeout_s`` with the confirmation field counting up (the MAVLink command
+protocol), and after ``ack_attempts`` sends it is reported as TIMEOUT. Only an
+ACK for the command in flight counts; the service drops ACKs addressed to
+another system or component first (:func:`ack_addressed_to`, as MAVSDK's
+``MavlinkCommandSender::receive_command_ack``). Any result but ACCEPTED (and
+IN_PROGRESS, which waits) is a refusal: TEMPORARILY_REJECTED too.
 
 An ACK is a claim, and anyone can forge one, so a mode change is settled by
 the autopilot's HEARTBEATs (the mode belief, fed in through ``on_status``):
@@ -25,14 +29,13 @@ drops the steps that depended on it and falls back as configured. While the
 mode belief weighs a change nobody asked for (``mode_unsettled_since``), the
 hand-back waits, for at most ``mode_hold_s``: a person may be taking over.
 
-A GUIDED target has no ACK. ArduPilot Rover reports its destination in
-POSITION_TARGET_GLOBAL_INT (``GCS_MAVLINK_Rover::send_position_target_global_int``,
-SRn_EXT_STAT stream) while a mode has one, so a target not echoed within
-``target_confirm_s`` is sent again, ``ack_attempts`` times; after that the
-behaviour is reported and sent afresh (``retry``: the service resets the core's
-navigation), never silently lost. A speed the autopilot refused before the
-target arrived (GUIDED's Stop submode refuses DO_CHANGE_SPEED) is sent again
-once the target is confirmed.
+A target is confirmed by the autopilot's POSITION_TARGET_GLOBAL_INT (the
+destination its mode is driving to) while the profile's ``DRIVE_MODE`` is
+shown: a target not echoed within ``target_confirm_s`` is sent again,
+``ack_attempts`` times; after that the behaviour is reported and sent afresh
+(``retry``: the service resets the core's navigation), never silently lost. A
+speed the autopilot refused before the target arrived is sent again once the
+target is confirmed.
 """
 
 from __future__ import annotations
@@ -40,14 +43,13 @@ from __future__ import annotations
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.events import GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
-from guardian.mavlink.ardupilot import POSITION_ONLY, RoverMode, mode_name, unsupported_autopilot
 from guardian.mavlink.codec import AutopilotStatus
-from guardian.mavlink.units import Geodetic, degE7_from_deg
+from guardian.mavlink.units import Geodetic
 
 ACK_NAMES = {
     mavlink.MAV_RESULT_ACCEPTED: "ACCEPTED",
@@ -58,8 +60,7 @@ ACK_NAMES = {
     mavlink.MAV_RESULT_IN_PROGRESS: "IN_PROGRESS",
 }
 GRIPPER_RELEASE = 0  # GRIPPER_ACTIONS.GRIPPER_ACTION_RELEASE
-GROUND_SPEED = 1  # DO_CHANGE_SPEED param1: speed type
-TARGET_MATCH_DEGE7 = 2  # ArduPilot echoes the int32 degE7 it was sent; allow rounding elsewhere (~2 cm)
+TARGET_MATCH_DEGE7 = 2  # an echo of the int32 degE7 sent, allowing for rounding in the autopilot (~2 cm)
 
 
 def ack_addressed_to(ack, system: int, component: int) -> bool:
@@ -79,7 +80,7 @@ class CommandRecord:
     attempts: int = 0
     ack: str | None = None  # ACCEPTED, DENIED, ..., TIMEOUT; None while waiting or for messages with no ACK
     ack_t: float | None = None
-    confirmed_t: float | None = None  # a GUIDED target: when the autopilot's feedback showed it
+    confirmed_t: float | None = None  # a target: when the autopilot's feedback showed it
 
 
 @dataclass
@@ -91,7 +92,7 @@ class Step:
     command_id: int | None = None  # MAV_CMD; None: fire and forget
     mode: int | None = None  # for DO_SET_MODE: the mode it asks for
     speed: float | None = None  # for DO_CHANGE_SPEED: the speed it asks for
-    target: tuple[int, int] | None = None  # for a GUIDED target: (lat, lon) degE7 as sent
+    target: tuple[int, int] | None = None  # for a target: (lat, lon) degE7 as sent
     urgent: bool = True  # a threat response; the hand-back is not, and waits while the mode belief is unsettled
     held_since: float | None = None  # when it began to wait for the mode belief
     group: int = 0  # steps queued by one intent; a failed mode change drops the rest of its group
@@ -122,7 +123,20 @@ class CommandingConfig:
 
 
 @dataclass
-class RoverCommander:
+class Commander:
+    """The firmware-neutral commander; a command profile's subclass says how its firmware is commanded.
+
+    Used as it is, it is the commander of an autopilot no profile fits yet: the
+    service never hands it an intent (it is not ``commanding`` then).
+    """
+
+    #: The mode that stops the rover where it is (the degraded fallback and on_failure "hold").
+    HOLD_MODE: ClassVar[int | None] = None
+    #: The mode in which the rover drives to guardian's targets (their feedback is judged only in it).
+    DRIVE_MODE: ClassVar[int | None] = None
+    #: What to set when no POSITION_TARGET_GLOBAL_INT ever comes, for the notice.
+    FEEDBACK_HINT: ClassVar[str] = ""
+
     config: CommandingConfig
     to_global: Callable[[Vec2], Geodetic | None]
     rejected: Counter[str] = field(default_factory=Counter)
@@ -135,7 +149,7 @@ class RoverCommander:
     queue: deque[Step] = field(default_factory=deque)
     inflight: Step | None = None
     mode_request: ModeRequest | None = None
-    target_pending: Step | None = None  # the last GUIDED target, until the autopilot's feedback shows it
+    target_pending: Step | None = None  # the last target, until the autopilot's feedback shows it
     speed_after_target: float | None = None  # a speed refused before the target arrived
     feedback_seen: bool = False  # the autopilot has sent POSITION_TARGET_GLOBAL_INT at least once
     mode_unsettled_since: float | None = None  # the mode belief weighs a change nobody asked for
@@ -161,7 +175,7 @@ class RoverCommander:
                 self._goto(intent, core_t, now)
             elif isinstance(intent, Hold):
                 self._take_over()
-                self._queue(self._set_mode(RoverMode.HOLD), core_t, now)
+                self._hold(core_t, now)
             elif isinstance(intent, ResumeTask):
                 self._hand_back(core_t, now)
         self._pump(now)
@@ -174,26 +188,30 @@ class RoverCommander:
         self.notices.append(f"holding the rover: {reason}")
         self._group += 1
         self._take_over()
-        self._queue(self._set_mode(RoverMode.HOLD), core_t, now)
+        self._hold(core_t, now)
         self._pump(now)
 
+    # What the profile fills in: how its firmware drives to a target, holds, and changes mode.
+
     def _goto(self, intent: GoTo, core_t: float, now: float) -> None:
-        if self._mode_after_queue() != RoverMode.GUIDED:
-            self._take_over()
-            self._queue(self._set_mode(RoverMode.GUIDED), core_t, now)
-            self.speed_set = self.target_set = None  # ArduPilot resets the speed on entering GUIDED
-        # Target first: Rover's GUIDED has no speed control until it has a destination (its Stop
-        # submode refuses DO_CHANGE_SPEED), so the speed follows the target.
-        if intent.target != self.target_set:
-            step = self._position_target(intent.target)
-            if step is None:
-                self.notices.append("no home position yet: cannot send a GUIDED target")
-                return
-            self._queue(step, core_t, now)
-            self.target_set = intent.target
-        if intent.speed_mps != self.speed_set:
-            self._queue(self._change_speed(intent.speed_mps), core_t, now)
-            self.speed_set = intent.speed_mps
+        raise NotImplementedError("no command profile")
+
+    def _hold(self, core_t: float | None, now: float) -> None:
+        """Queue what stops the rover where it is (thanatosis, the degraded service)."""
+        raise NotImplementedError("no command profile")
+
+    def _set_mode(self, mode: int) -> Step:
+        raise NotImplementedError("no command profile")
+
+    def _change_speed(self, speed: float) -> Step:
+        raise NotImplementedError("no command profile")
+
+    def _hand_back_steps(self, mode: int) -> list[Step]:
+        """What hands the rover back to ``mode``, the mode taken over from."""
+        return [self._set_mode(mode)]
+
+    def mode_name(self, mode: int | None) -> str:
+        return f"mode {mode}"
 
     def _take_over(self) -> None:
         if self.saved_mode is None and self.autopilot_mode is not None:
@@ -205,9 +223,9 @@ class RoverCommander:
         if self.overridden:
             self.notices.append("threat cleared; mode was changed by someone else, leaving it as it is")
         else:
-            step = self._set_mode(self.saved_mode)
-            step.urgent = False
-            self._queue(step, core_t, now)
+            for step in self._hand_back_steps(self.saved_mode):
+                step.urgent = False
+                self._queue(step, core_t, now)
         self.saved_mode = None
         self.overridden = False
         self.speed_set = self.target_set = None
@@ -252,7 +270,7 @@ class RoverCommander:
             self.mode_request = None
             self.queue.clear()
             self.target_pending = None
-            self.notices.append(f"mode changed to {mode_name(status.mode)} by someone else; guardian stands back")
+            self.notices.append(f"mode changed to {self.mode_name(status.mode)} by someone else; guardian stands back")
 
     def _mode_shown(self, request: ModeRequest, now: float) -> None:
         """The HEARTBEATs show the mode asked for: the request is done, whatever its ACK said."""
@@ -343,13 +361,13 @@ class RoverCommander:
         step = request.step
         if request.phase == "refused":
             self._failed(step, now)
-            if request.unanswered and step.mode == RoverMode.GUIDED:
+            if request.unanswered and step.mode == self.DRIVE_MODE:
                 self.retry = f"{step.label} unanswered"
             return
         # Acknowledged, yet the autopilot never showed it: a lost or forged ACK. Try again, boundedly.
         self.rejected["mode_change_not_applied"] += 1
         self._not_applied += 1
-        shown = mode_name(self.autopilot_mode)
+        shown = self.mode_name(self.autopilot_mode)
         if self._not_applied > self.config.ack_attempts:
             self.notices.append(f"{step.label} acknowledged {self._not_applied} times, never shown; giving up")
             self._not_applied = 0
@@ -357,8 +375,8 @@ class RoverCommander:
         self.notices.append(f"{step.label} acknowledged but the autopilot still reports {shown}; again")
         if self.owned_mode == step.mode:
             self.owned_mode = None
-        if step.mode == RoverMode.GUIDED:
-            # What followed it was for a GUIDED the autopilot is not in: drop it, send the behaviour afresh.
+        if step.mode == self.DRIVE_MODE:
+            # What followed it was for a drive mode the autopilot is not in: drop it, send the behaviour afresh.
             self.queue = deque(s for s in self.queue if s.group != step.group)
             if self.inflight is not None and self.inflight.group == step.group:
                 self._resolve(self.inflight, "ABANDONED", now)
@@ -374,16 +392,20 @@ class RoverCommander:
     def _check_target(self, now: float) -> None:
         step = self.target_pending
         if (step is None or now - step.sent_at < self.config.target_confirm_s - 1e-9 or self.overridden
-                or self.autopilot_mode != RoverMode.GUIDED or self.mode_unsettled_since is not None):
+                or self.autopilot_mode != self.DRIVE_MODE or self.mode_unsettled_since is not None):
             return
         if step.record.attempts < self.config.ack_attempts:
+            if step.command_id is not None:  # a target sent as a command (PX4's reposition): one in flight at a time
+                if self.inflight is not None:
+                    return
+                self.inflight = step
             self._send(step, now)
             return
         self.target_pending = None
         self.rejected["guided_target_unconfirmed"] += 1
         if not self.feedback_seen:
-            self._say_once("no POSITION_TARGET_GLOBAL_INT from the autopilot: GUIDED targets cannot be confirmed "
-                           "(ArduPilot: set SRn_EXT_STAT)")
+            self._say_once("no POSITION_TARGET_GLOBAL_INT from the autopilot: targets cannot be confirmed"
+                           + (f" ({self.FEEDBACK_HINT})" if self.FEEDBACK_HINT else ""))
             return
         self.notices.append(f"{step.label} not confirmed after {step.record.attempts} sends; sending it afresh")
         self.speed_set = self.target_set = None
@@ -408,16 +430,19 @@ class RoverCommander:
         self.notices.append(f"{step.label}: {step.record.ack}")
         if step.speed is not None and self.target_pending is not None:
             self.speed_after_target, self.speed_set = step.speed, None  # refused before the target arrived
+        if step.target is not None:  # a target refused (PX4's reposition): the next GoTo sends it again
+            self.speed_set = self.target_set = None
+            self.target_pending = None
         if step.mode is None:
             return
         # What depended on this mode change cannot work: drop it, then fall back.
         self.queue = deque(s for s in self.queue if s.group != step.group)
         self.speed_set = self.target_set = None
         self.target_pending = self.speed_after_target = None
-        if self.config.on_failure == "hold" and step.mode != RoverMode.HOLD:
+        if self.config.on_failure == "hold" and step.mode != self.HOLD_MODE:
             self._group += 1
-            self.notices.append("falling back to HOLD")
-            self._queue(self._set_mode(RoverMode.HOLD), step.record.core_t, now)
+            self.notices.append(f"falling back to {self.mode_name(self.HOLD_MODE)}")
+            self._queue(self._set_mode(self.HOLD_MODE), step.record.core_t, now)
 
     # ------------------------------------------------------------ sending
 
@@ -475,32 +500,8 @@ class RoverCommander:
 
         return Step(label, build, command_id=command, mode=mode, speed=speed)
 
-    def _set_mode(self, mode: int) -> Step:
-        return self._command(f"DO_SET_MODE {mode_name(mode)}", mavlink.MAV_CMD_DO_SET_MODE,
-                             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, float(mode), mode=int(mode))
-
-    def _change_speed(self, speed: float) -> Step:
-        return self._command(f"DO_CHANGE_SPEED {speed:g}", mavlink.MAV_CMD_DO_CHANGE_SPEED, GROUND_SPEED, speed, -1.0,
-                             speed=speed)
-
     def _gripper_release(self) -> Step:
         return self._command("DO_GRIPPER release", mavlink.MAV_CMD_DO_GRIPPER, 1.0, GRIPPER_RELEASE)
 
-    def _position_target(self, target: Vec2) -> Step | None:
-        place = self.to_global(target)
-        if place is None:
-            return None
-        cfg = self.config
-        lat, lon = degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
 
-        def build(_confirmation: int):
-            return mavlink.MAVLink_set_position_target_global_int_message(
-                0, cfg.target_system, cfg.target_component, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY,
-                lat, lon, 0.0, 0, 0, 0, 0, 0, 0, 0, 0,
-            )
-
-        return Step(f"SET_POSITION_TARGET {target[0]:.2f},{target[1]:.2f}", build, target=(lat, lon))
-
-
-__all__ = ["ACK_NAMES", "CommandingConfig", "RoverCommander", "ack_addressed_to", "mode_name",
-           "unsupported_autopilot"]
+__all__ = ["ACK_NAMES", "CommandRecord", "Commander", "CommandingConfig", "ModeRequest", "Step", "ack_addressed_to"]

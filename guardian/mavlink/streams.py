@@ -1,18 +1,18 @@
 """Asking the autopilot for the telemetry guardian needs, when it does not arrive by itself; sans-I/O.
 
-ArduPilot streams on a port only what its SRn_* parameters say, and a companion
-computer's port often has them at 0: then only HEARTBEAT comes, and guardian,
-seeing no own state, would go degraded and hold the rover. So guardian watches
-the rate of each message it needs from the autopilot. A message arriving at less
-than half its wanted rate over a window is asked for with MAV_CMD_SET_MESSAGE_INTERVAL
-(interval in microseconds; ArduPilot 4.0 and later, "Requesting Data From The
-Autopilot" in ArduPilot's developer docs). An autopilot that answers UNSUPPORTED
-(older firmware) gets REQUEST_DATA_STREAM for the message's stream group instead.
-A message already arriving fast enough is left alone: its rate belongs to
-whoever set it. A ground station may later reset the rates (ArduPilot: "Rates
-reverting to some fixed value"), so the watch goes on, and a message that falls
-short again is asked for again, ``attempts`` times at most in a row before
-guardian says it gives up on it. One request is in flight at a time; each waits
+An autopilot streams on a port only what it is configured to (ArduPilot: the
+SRn_* parameters, often 0 on a companion computer's port; PX4: the port's
+MAVLINK mode), and then guardian, seeing no own state, would go degraded and
+hold the rover. So guardian watches the rate of each message it needs from the
+autopilot. A message arriving at less than half its wanted rate over a window
+is asked for with MAV_CMD_SET_MESSAGE_INTERVAL (common.xml; interval in
+microseconds). An autopilot that answers UNSUPPORTED (older firmware) gets
+REQUEST_DATA_STREAM for the message's stream group instead, if the command
+profile knows the groups (``stream_groups``). A message already arriving fast
+enough is left alone: its rate belongs to whoever set it. A ground station may
+later reset the rates, so the watch goes on, and a message that falls short
+again is asked for again, ``attempts`` times at most in a row before guardian
+says it gives up on it (and what to check: the profile's ``rates_hint``). One request is in flight at a time; each waits
 ``ack_timeout_s`` for its COMMAND_ACK.
 """
 
@@ -25,19 +25,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.mavlink.commander import ACK_NAMES
 
-#: The REQUEST_DATA_STREAM group ArduPilot sends each message in (GCS_Common.cpp, its stream tables).
-STREAM_GROUPS = {
-    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: mavlink.MAV_DATA_STREAM_POSITION,
-    mavlink.MAVLINK_MSG_ID_SYS_STATUS: mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
-    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
-    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: mavlink.MAV_DATA_STREAM_EXTRA3,
-}
-#: The ArduPilot parameter that sets each group's rate on port n (SRn_POSITION, ...), for the hint to set it.
-GROUP_PARAMETERS = {
-    mavlink.MAV_DATA_STREAM_POSITION: "POSITION",
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: "EXT_STAT",
-    mavlink.MAV_DATA_STREAM_EXTRA3: "EXTRA3",
-}
 SHORT_FRACTION = 0.5  # arriving at less than this share of the wanted rate: ask for it
 MIN_WINDOW_S = 1.0
 
@@ -70,6 +57,9 @@ class StreamRequester:
     target_component: int = 1
     ack_timeout_s: float = 1.0
     attempts: int = 3
+    #: MAV_DATA_STREAM group per message id for firmware without SET_MESSAGE_INTERVAL (the command profile's).
+    stream_groups: Mapping[int, int] = field(default_factory=dict)
+    rates_hint: str = "check the autopilot's stream rates"  # said on giving up (the command profile's)
     watched: dict[int, Watched] = field(init=False)
     notices: list[str] = field(default_factory=list)
     records: list[dict] = field(default_factory=list)
@@ -123,7 +113,7 @@ class StreamRequester:
         if watched.requests >= self.attempts:
             watched.gave_up = True
             self.notices.append(f"{watched.name} still at {watched.measured_hz:.1f} Hz after "
-                                f"{watched.requests} requests; check the port's SRn_ rates")
+                                f"{watched.requests} requests; {self.rates_hint}")
             return
         if watched.requests == 0:
             self.notices.append(f"{watched.name} at {watched.measured_hz:.1f} Hz: asking for {watched.hz:g} Hz")
@@ -150,10 +140,10 @@ class StreamRequester:
         self._inflight = None
         result = watched.answer = ACK_NAMES.get(ack.result, str(ack.result))
         self.records.append({"kind": "stream_request", "message": watched.name, "ack": result})
-        if ack.result == mavlink.MAV_RESULT_UNSUPPORTED and watched.msg_id in STREAM_GROUPS:
+        if ack.result == mavlink.MAV_RESULT_UNSUPPORTED and watched.msg_id in self.stream_groups:
             # Firmware before SET_MESSAGE_INTERVAL: the old per-group request (no ACK comes for it).
             return [mavlink.MAVLink_request_data_stream_message(
-                self.target_system, self.target_component, STREAM_GROUPS[watched.msg_id],
+                self.target_system, self.target_component, self.stream_groups[watched.msg_id],
                 max(1, round(watched.hz)), 1)]
         if ack.result in (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED):
             watched.refused = result
@@ -169,15 +159,4 @@ class StreamRequester:
         return out
 
 
-def parameter_hint(asked: dict[int, float]) -> str:
-    """The SRn_* settings that would make these messages (id -> wanted Hz) come unasked on ArduPilot."""
-    rates: dict[str, float] = {}
-    for msg_id, hz in asked.items():
-        group = STREAM_GROUPS.get(msg_id)
-        if group in GROUP_PARAMETERS:
-            name = f"SRn_{GROUP_PARAMETERS[group]}"
-            rates[name] = max(rates.get(name, 0.0), hz)
-    return ", ".join(f"{name} >= {hz:g}" for name, hz in rates.items())
-
-
-__all__ = ["GROUP_PARAMETERS", "STREAM_GROUPS", "StreamRequester", "Watched", "parameter_hint"]
+__all__ = ["StreamRequester", "Watched"]
