@@ -60,6 +60,9 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         problems.append("no delivery goal (no mission waypoint, and daemon.goal is not set)")
     if service.degraded is not None:
         problems.append(f"degraded: {service.degraded}")
+    settings = service.parameters
+    if settings is not None:
+        problems += list(settings.problems.values())  # a setting that stops the rover driving (the profile's)
     own = core.own.position if core.own is not None else None
     threats = {threat_id: round(math.dist(p[:2], own[:2]), 1) if own is not None else None
                for threat_id, p in core.threat_positions.items()}
@@ -79,6 +82,7 @@ def readiness(service: GuardianService, seconds: float) -> dict:
         "autopilot": autopilot,
         "own_state": own_state,
         "streams_asked": streams,
+        "settings": {} if settings is None else dict(settings.values),
         "streams_hint": "" if service.profile is None else service.profile.stream_hint({w.msg_id: w.hz for w in asked}),
         "home": None if home is None else [round(home.lat_deg, 7), round(home.lon_deg, 7), round(home.alt_m, 1)],
         "mission": None if core.goal is None else {"goal_north_east_m": [round(v, 1) for v in core.goal]},
@@ -119,6 +123,8 @@ def format_readiness(report: dict) -> str:
         f"asked for: {asked or 'nothing (all arrived unasked)'}",
         *([f"           {report['streams_hint']} on this port would send them unasked"]
           if report["streams_hint"] else []),
+        *([f"settings:  {', '.join(f'{k} = {v:g}' for k, v in report['settings'].items())}"]
+          if report["settings"] else []),
         f"home:      {'-' if home is None else f'{home[0]:.7f}, {home[1]:.7f}, {home[2]:.1f} m'}",
         f"goal:      {'-' if goal is None else f'{goal[0]:.1f} m north, {goal[1]:.1f} m east of home'}",
         f"refuges:   {report['refuges']} rally point(s)",

@@ -27,6 +27,7 @@ from guardian.mavlink.codec import WANTED_MESSAGE_IDS, AutopilotStatus, MissionS
 from guardian.mavlink.collision import collision_reports
 from guardian.mavlink.commander import Commander, CommandingConfig, ack_addressed_to
 from guardian.mavlink.links import open_links
+from guardian.mavlink.parameters import ParameterCheck
 from guardian.mavlink.profiles import CommandProfile, autopilot_name, choose_profile
 from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic
@@ -73,6 +74,7 @@ class GuardianService:
         # (and for an autopilot none fits) the firmware-neutral commander, which is never handed an intent.
         self.profile: CommandProfile | None = None
         self.commander = Commander(self.commanding_config, to_global=self.to_global, rejected=self.rejected)
+        self.parameters: ParameterCheck | None = None  # the settings the profile says could stop the rover
         self.places = Places(daemon, self.decoder.places, lambda: self.decoder.autopilot_t,
                              lambda event: self.core.handle(event, event.t), lambda: (self.core.goal, self.core.refuges),
                              self._restore_place, self.rejected)
@@ -235,6 +237,9 @@ class GuardianService:
         self._commands_logged = 0
         if self.streams is not None:
             self.streams.stream_groups, self.streams.rates_hint = profile.stream_groups, profile.rates_hint
+        link = self.config.daemon.link
+        self.parameters = ParameterCheck(profile.parameters, link.system_id, link.autopilot_component) \
+            if profile.parameters else None
         self.records.append({"kind": "profile", "link_t": now, "t": self.decoder.autopilot_t, "name": profile.name})
 
     def _mode_settled(self, status: AutopilotStatus | None, now: float) -> None:
@@ -283,6 +288,13 @@ class GuardianService:
             return
         if kind == "STATUSTEXT":
             self._autopilot_text(message, now)
+            return
+        if kind == "PARAM_VALUE":
+            problem = self.parameters.on_value(message) if self.parameters is not None else None
+            if problem is not None:
+                self.records.append({"kind": "setting", "link_t": now, "t": self.decoder.autopilot_t,
+                                     "problem": problem})
+                self._notice(problem, now, "critical")
             return
         self._send(self.places.on_message(message, now))
         self._flush_places(now)
@@ -368,6 +380,8 @@ class GuardianService:
             self.next_home_request_at = now + HOME_REQUEST_PERIOD_S
         self._send(self.places.poll(now))
         self._flush_places(now)
+        if self.parameters is not None:
+            self._send(self.parameters.poll(now))
         self.mode.tick(self.decoder.clock.extrapolate(now))
         self._mode_settled(None, now)
         self.own.fire("tick", now)

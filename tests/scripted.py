@@ -63,8 +63,11 @@ class ScriptedAutopilot:
             1, 191, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, 0, 0, 0, 0,
             degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg), 0, mission_type)
 
-    def boot(self):
-        """Heartbeat, own position, home, then answer the mission and rally downloads."""
+    def boot(self, home_item=True):
+        """Heartbeat, own position, home, then answer the mission and rally downloads.
+
+        ``home_item``: the mission holds home at item 0, as ArduPilot's does; PX4's starts with its own items.
+        """
         sent = self.send(self.heartbeat())
         assert kinds(sent) == ["MISSION_REQUEST_LIST"]
         assert "COMMAND_LONG" in kinds(self.poll(0.0))  # REQUEST_MESSAGE for HOME_POSITION
@@ -73,9 +76,11 @@ class ScriptedAutopilot:
         self.send(home_position())  # guardian asks until two reports agree
         plan = mavlink.MAV_MISSION_TYPE_MISSION
         rally = mavlink.MAV_MISSION_TYPE_RALLY
-        assert kinds(self.send(mavlink.MAVLink_mission_count_message(1, 191, 2, plan))) == ["MISSION_REQUEST_INT"]
-        self.send(self.item(0, (0.0, 0.0), mavlink.MAV_CMD_NAV_WAYPOINT, plan))  # ArduPilot's home item
-        answer = self.send(self.item(1, GOAL, mavlink.MAV_CMD_NAV_WAYPOINT, plan))
+        count = 2 if home_item else 1
+        assert kinds(self.send(mavlink.MAVLink_mission_count_message(1, 191, count, plan))) == ["MISSION_REQUEST_INT"]
+        if home_item:
+            self.send(self.item(0, (0.0, 0.0), mavlink.MAV_CMD_NAV_WAYPOINT, plan))  # ArduPilot's home item
+        answer = self.send(self.item(count - 1, GOAL, mavlink.MAV_CMD_NAV_WAYPOINT, plan))
         assert kinds(answer) == ["MISSION_ACK", "MISSION_REQUEST_LIST"]
         self.send(mavlink.MAVLink_mission_count_message(1, 191, 1, rally))
         assert kinds(self.send(self.item(0, REFUGE, mavlink.MAV_CMD_NAV_RALLY_POINT, rally))) == ["MISSION_ACK"]

@@ -42,9 +42,9 @@ def test_refusals_are_listed_by_reason():
 
 
 def test_an_autopilot_guardian_cannot_command_is_not_ready():
-    report = checked(firmware=(mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER))
+    report = checked(firmware=(mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_QUADROTOR))
     assert not report["ready"]
-    assert report["problems"] == ["no command profile for PX4 GROUND_ROVER: guardian could only advise"]
+    assert report["problems"] == ["no command profile for PX4 QUADROTOR: guardian could only advise"]
 
 
 def test_an_own_position_that_stops_is_not_ready():

@@ -1,5 +1,5 @@
 """Advisory only: guardian decides, logs and reports, but sends no commands, by choice or for an autopilot
-whose mode numbers it does not know (PX4, ArduCopter)."""
+whose mode numbers it does not know (a PX4 quadrotor, ArduCopter)."""
 
 import numpy as np
 import pytest
@@ -17,6 +17,7 @@ from .scripted import ROVER, ScriptedAutopilot, approach, commands
 ARDUPILOT_ROVER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER)
 
 PX4 = (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER)
+PX4_COPTER = (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_QUADROTOR)
 ARDUCOPTER = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_QUADROTOR)
 ARDUPILOT_BOAT = (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_SURFACE_BOAT)
 
@@ -30,17 +31,18 @@ def texts(messages):
 
 
 @pytest.mark.parametrize("status, name", [
-    (AutopilotStatus(0, True, *PX4), "PX4 GROUND_ROVER"),
+    (AutopilotStatus(0, True, *PX4), None),
+    (AutopilotStatus(0, True, *PX4_COPTER), "PX4 QUADROTOR"),
     (AutopilotStatus(0, True, *ARDUCOPTER), "ArduPilot QUADROTOR"),
     (AutopilotStatus(0, True, 99, 77), "MAV_AUTOPILOT 99 MAV_TYPE 77"),
     (AutopilotStatus(0, True, *ARDUPILOT_BOAT), None),
     (AutopilotStatus(0, True, *ARDUPILOT_ROVER), None),
 ])
-def test_only_ardupilot_rovers_and_boats_have_a_command_profile(status, name):
+def test_only_ardupilot_rovers_and_boats_and_px4_rovers_have_a_command_profile(status, name):
     assert unsupported_autopilot(status) == name
 
 
-@pytest.mark.parametrize("firmware", [PX4, ARDUCOPTER], ids=["px4-rover", "arducopter"])
+@pytest.mark.parametrize("firmware", [PX4_COPTER, ARDUCOPTER], ids=["px4-copter", "arducopter"])
 def test_an_unknown_autopilot_is_advised_not_commanded(firmware):
     pilot = booted(firmware=firmware)
     sent = approach(pilot, 1.0, 16.0)
@@ -57,9 +59,9 @@ def test_an_unknown_autopilot_is_advised_not_commanded(firmware):
 
 
 def test_the_unknown_autopilot_is_said_once_in_a_statustext():
-    pilot = booted(firmware=PX4)
+    pilot = booted(firmware=PX4_COPTER)
     first = [r["text"] for r in pilot.service.take_records() if r["kind"] == "status"]
-    assert first == ["guardian: advisory only: no command profile for PX4 GROUND_ROVER"]
+    assert first == ["guardian: advisory only: no command profile for PX4 QUADROTOR"]
     later = approach(pilot, 1.0, 3.0)  # more heartbeats
     assert not any("advisory" in t for t in texts(later))
 
@@ -86,7 +88,7 @@ def test_an_ardupilot_boat_is_commanded_as_a_rover():
 @pytest.mark.parametrize("config, firmware, severity", [
     (GuardianConfig().advisory(), (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER),
      mavlink.MAV_SEVERITY_NOTICE),
-    (GuardianConfig(), PX4, mavlink.MAV_SEVERITY_CRITICAL),
+    (GuardianConfig(), PX4_COPTER, mavlink.MAV_SEVERITY_CRITICAL),
 ], ids=["asked-for", "unsupported"])
 def test_advisory_asked_for_is_a_notice_and_forced_is_critical(config, firmware, severity):
     pilot = ScriptedAutopilot(GuardianService(config, np.random.default_rng(0)), *firmware)

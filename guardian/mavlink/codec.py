@@ -46,7 +46,7 @@ from guardian.mavlink.units import (
 THREAT_SOURCES = frozenset({"ADSB_VEHICLE", "OPEN_DRONE_ID_LOCATION", "OBSTACLE_DISTANCE_3D"})
 #: Handed on as they are, for the commander (ACKs, target feedback) and the mission downloads.
 LINK_MESSAGES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_INT",
-                           "MISSION_REQUEST", "STATUSTEXT", "POSITION_TARGET_GLOBAL_INT"})
+                           "MISSION_REQUEST", "STATUSTEXT", "POSITION_TARGET_GLOBAL_INT", "PARAM_VALUE"})
 #: Every message the decoder acts on; anything else it drops unread (replay need not decode it).
 WANTED_MESSAGES = THREAT_SOURCES | LINK_MESSAGES | {
     "HEARTBEAT", "HOME_POSITION", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS", "MISSION_CURRENT"}

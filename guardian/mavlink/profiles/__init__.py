@@ -44,9 +44,9 @@ class CommandProfile:
 
 
 def _profiles() -> tuple[CommandProfile, ...]:
-    from guardian.mavlink.profiles import ardupilot_rover
+    from guardian.mavlink.profiles import ardupilot_rover, px4_rover
 
-    return (ardupilot_rover.PROFILE,)
+    return (ardupilot_rover.PROFILE, px4_rover.PROFILE)
 
 
 def choose_profile(autopilot: int, vehicle_type: int) -> CommandProfile | None:

@@ -1,0 +1,226 @@
+"""PX4 rover: its mode numbers, and how guardian commands it.
+
+- mode changes: MAV_CMD_DO_SET_MODE with param1 = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+  (the only base-mode bit PX4 reads), param2 = main mode, param3 = sub mode
+  (PX4 ``Commander.cpp``, ``case VEHICLE_CMD_DO_SET_MODE``; MAVSDK
+  ``system_impl.cpp::make_command_px4_mode``). PX4 answers ACCEPTED (also for
+  the mode it is already in) or TEMPORARILY_REJECTED when the mode cannot run
+  now (Hold without a position estimate, Mission without a mission): a refusal,
+  which falls back as ``on_failure`` says.
+- flee / protean / refuge / evade (GoTo): Hold, then MAV_CMD_DO_REPOSITION as
+  COMMAND_INT in MAV_FRAME_GLOBAL_INT, param1 = ground speed, param2 =
+  MAV_DO_REPOSITION_FLAGS_CHANGE_MODE. PX4 acks a reposition without that flag
+  UNSUPPORTED (PX4 PR #22100, 2023), and main since 2026-02 refuses any frame
+  but GLOBAL_INT (PR #26408). The navigator copies the target into Hold's
+  setpoint and the rover drives there *in Hold*, then stops within NAV_ACC_RAD
+  (``navigator_main.cpp``, the DO_REPOSITION block). A new speed is a new
+  reposition: DO_CHANGE_SPEED only applies to the next setpoint the navigator
+  builds (``Navigator::set_cruising_speed``), not to a reposition under way.
+- thanatosis (Hold): DO_SET_MODE Hold from any other mode; in Hold already (a
+  rover driving to a reposition target still shows Hold) a reposition with
+  lat/lon/alt/yaw all NaN, PX4's "pause": the target becomes where the rover
+  is (``navigator_main.cpp``; QGroundControl issue #5707).
+- hand-back: DO_SET_MODE to the mode taken over from. Mission resumes at the
+  item it was heading for with DO_SET_MODE AUTO/MISSION; never MISSION_START,
+  which restarts the mission at its first item and arms the vehicle
+  (``Commander.cpp``). Back to Hold: the NaN reposition, since the mode is Hold
+  already and a DO_SET_MODE Hold would not cancel the target.
+- the target is confirmed by POSITION_TARGET_GLOBAL_INT (PX4 streams the
+  navigator's current setpoint) while the autopilot shows Hold, as GUIDED's is
+  on ArduPilot.
+- missions: PX4 numbers the mission's own items from 0 (home is not an item),
+  which guardian's goal (the last waypoint) needs nothing for.
+- ``RO_SPEED_LIM`` must be positive: the rover position controller fails its
+  check without it and the auto modes (Hold, Mission, Return) do not drive
+  (PX4 rover docs; the firmware default is -1).
+
+Sources: PX4-Autopilot ``src/modules/commander/px4_custom_mode.h`` (the
+custom_mode layout), ``Commander.cpp``, ``navigator/navigator_main.cpp``,
+``mavlink/mavlink_receiver.cpp``, the rover modules (``rover_differential``,
+``rover_ackermann``, ``rover_mecanum``); MAVLink common.xml. See docs/px4.md.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import ClassVar
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.events import GoTo, Vec2
+from guardian.mavlink.commander import Commander, CommandingConfig, Step
+from guardian.mavlink.profiles import CommandProfile
+from guardian.mavlink.units import Geodetic, degE7_from_deg
+
+MAIN_MODE_SHIFT = 16  # px4_custom_mode: bits 0-15 reserved, 16-23 main_mode, 24-31 sub_mode
+SUB_MODE_SHIFT = 24
+
+
+class MainMode(IntEnum):
+    """PX4_CUSTOM_MAIN_MODE (px4_custom_mode.h)."""
+
+    MANUAL = 1
+    ALTCTL = 2
+    POSCTL = 3
+    AUTO = 4
+    ACRO = 5
+    OFFBOARD = 6
+    STABILIZED = 7
+
+
+class AutoSubMode(IntEnum):
+    """PX4_CUSTOM_SUB_MODE_AUTO (px4_custom_mode.h); LOITER is what PX4's ground stations call Hold."""
+
+    READY = 1
+    TAKEOFF = 2
+    LOITER = 3
+    MISSION = 4
+    RTL = 5
+    LAND = 6
+
+
+def pack_custom_mode(main: int, sub: int = 0) -> int:
+    """HEARTBEAT.custom_mode for a main and sub mode: (main << 16) | (sub << 24)."""
+    return (int(main) << MAIN_MODE_SHIFT) | (int(sub) << SUB_MODE_SHIFT)
+
+
+def unpack_custom_mode(custom_mode: int) -> tuple[int, int]:
+    """(main, sub) from HEARTBEAT.custom_mode."""
+    return (custom_mode >> MAIN_MODE_SHIFT) & 0xFF, (custom_mode >> SUB_MODE_SHIFT) & 0xFF
+
+
+class Px4Mode(IntEnum):
+    """The PX4 rover modes guardian names, as HEARTBEAT.custom_mode values."""
+
+    MANUAL = pack_custom_mode(MainMode.MANUAL)
+    POSITION = pack_custom_mode(MainMode.POSCTL)
+    ACRO = pack_custom_mode(MainMode.ACRO)
+    OFFBOARD = pack_custom_mode(MainMode.OFFBOARD)
+    STABILIZED = pack_custom_mode(MainMode.STABILIZED)
+    HOLD = pack_custom_mode(MainMode.AUTO, AutoSubMode.LOITER)
+    MISSION = pack_custom_mode(MainMode.AUTO, AutoSubMode.MISSION)
+    RTL = pack_custom_mode(MainMode.AUTO, AutoSubMode.RTL)
+    LAND = pack_custom_mode(MainMode.AUTO, AutoSubMode.LAND)
+
+
+def mode_name(mode: int | None) -> str:
+    try:
+        return Px4Mode(mode).name
+    except ValueError:
+        if mode is None:
+            return "mode None"
+        main, sub = unpack_custom_mode(mode)
+        return f"PX4 mode {main}/{sub}"
+
+
+#: MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: PX4 acks a reposition without it UNSUPPORTED.
+REPOSITION_CHANGE_MODE = 1
+#: COMMAND_INT x / y for "not given" (PX4 mavlink_receiver.cpp reads INT32_MAX as NaN).
+NOT_GIVEN_DEGE7 = 2**31 - 1
+NAN = float("nan")
+
+
+def ro_speed_lim_problem(value: float) -> str | None:
+    """RO_SPEED_LIM <= 0 (the firmware default is -1): Hold, Mission and Return do not drive."""
+    if value > 0:
+        return None
+    return f"RO_SPEED_LIM is {value:g}: a PX4 rover does not drive in Hold, Mission or Return until it is > 0"
+
+
+@dataclass
+class Px4RoverCommander(Commander):
+    """Intents to PX4 rover commands (Hold + DO_REPOSITION targets, the mode taken over from)."""
+
+    HOLD_MODE: ClassVar[int] = Px4Mode.HOLD
+    DRIVE_MODE: ClassVar[int] = Px4Mode.HOLD  # a reposition drives in Hold
+    FEEDBACK_HINT: ClassVar[str] = "PX4: POSITION_TARGET_GLOBAL_INT is in the onboard MAVLink mode's streams"
+
+    def mode_name(self, mode: int | None) -> str:
+        return mode_name(mode)
+
+    def _goto(self, intent: GoTo, core_t: float, now: float) -> None:
+        if self._mode_after_queue() != Px4Mode.HOLD:
+            self._take_over()
+            self._queue(self._set_mode(Px4Mode.HOLD), core_t, now)
+            self.speed_set = self.target_set = None  # entering Hold drops any earlier target
+        # One reposition carries target and speed; a new speed is a new reposition (see the module doc).
+        if intent.target != self.target_set or intent.speed_mps != self.speed_set:
+            step = self._reposition(intent.target, intent.speed_mps)
+            if step is None:
+                self.notices.append("no home position yet: cannot send a reposition target")
+                return
+            self._queue(step, core_t, now)
+            self.target_set, self.speed_set = intent.target, intent.speed_mps
+
+    def _hold(self, core_t: float | None, now: float) -> None:
+        if self._mode_after_queue() == Px4Mode.HOLD:
+            self._queue(self._stop_here(), core_t, now)  # Hold already, maybe driving to a target
+        else:
+            self._queue(self._set_mode(Px4Mode.HOLD), core_t, now)
+        self.speed_set = self.target_set = None
+
+    def _hand_back_steps(self, mode: int) -> list[Step]:
+        if mode == Px4Mode.HOLD:
+            return [self._stop_here()]
+        return [self._set_mode(mode)]
+
+    def _set_mode(self, mode: int) -> Step:
+        main, sub = unpack_custom_mode(int(mode))
+        return self._command(f"DO_SET_MODE {mode_name(mode)}", mavlink.MAV_CMD_DO_SET_MODE,
+                             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, float(main), float(sub), mode=int(mode))
+
+    def _command_int(self, label: str, command: int, params: tuple[float, float, float, float], x: int, y: int,
+                     z: float) -> Step:
+        cfg = self.config
+
+        def build(_confirmation: int):  # COMMAND_INT has no confirmation field: a resend is the same message
+            return mavlink.MAVLink_command_int_message(
+                cfg.target_system, cfg.target_component, mavlink.MAV_FRAME_GLOBAL_INT, command, 0, 0,
+                *params, x, y, z)
+
+        return Step(label, build, command_id=command)
+
+    def _reposition(self, target: Vec2, speed: float) -> Step | None:
+        place = self.to_global(target)
+        if place is None:
+            return None
+        lat, lon = degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
+        # z NaN: keep the current altitude (a rover ignores it); yaw NaN: no change.
+        step = self._command_int(f"DO_REPOSITION {target[0]:.2f},{target[1]:.2f} at {speed:g}",
+                                 mavlink.MAV_CMD_DO_REPOSITION, (float(speed), REPOSITION_CHANGE_MODE, 0.0, NAN),
+                                 lat, lon, NAN)
+        step.target = (lat, lon)
+        return step
+
+    def _stop_here(self) -> Step:
+        """The all-NaN reposition: PX4 makes the rover's own position Hold's target."""
+        return self._command_int("DO_REPOSITION here", mavlink.MAV_CMD_DO_REPOSITION,
+                                 (NAN, REPOSITION_CHANGE_MODE, NAN, NAN), NOT_GIVEN_DEGE7, NOT_GIVEN_DEGE7, NAN)
+
+    def _change_speed(self, speed: float) -> Step:
+        # Only reached for a speed step refused before its target arrived; PX4's speed rides in the reposition.
+        raise AssertionError("the PX4 profile sends no DO_CHANGE_SPEED")
+
+
+def _commander(config: CommandingConfig, to_global: Callable[[Vec2], Geodetic | None],
+               rejected: Counter[str]) -> Px4RoverCommander:
+    return Px4RoverCommander(config, to_global=to_global, rejected=rejected)
+
+
+PROFILE = CommandProfile(
+    name="PX4 rover",
+    autopilot=mavlink.MAV_AUTOPILOT_PX4,
+    # All three PX4 rover airframes (rc.rover_{differential,ackermann,mecanum}_defaults) set MAV_TYPE 10.
+    vehicle_types=frozenset({mavlink.MAV_TYPE_GROUND_ROVER}),
+    commander=_commander,
+    mode_name=mode_name,
+    rates_hint="check the port's MAVLink mode (MAV_n_MODE onboard) and MAV_n_RATE",
+    parameters={"RO_SPEED_LIM": ro_speed_lim_problem},
+)
+
+
+__all__ = ["PROFILE", "AutoSubMode", "MainMode", "Px4Mode", "Px4RoverCommander", "mode_name", "pack_custom_mode",
+           "ro_speed_lim_problem", "unpack_custom_mode"]
