@@ -46,8 +46,6 @@ from typing import Callable
 
 import numpy as np
 
-from guardian.mavlink import ardupilot
-from guardian.mavlink.ardupilot import RoverMode
 from guardian.mavlink.units import (
     Geodetic,
     cm_from_m,
@@ -59,7 +57,9 @@ from guardian.mavlink.units import (
     ned_from_geodetic,
     valid_lat_lon,
 )
+from sim import ardupilot_rover as ardupilot  # the oracle's own copy of the firmware's numbers
 from sim import drone as drone_msgs
+from sim.ardupilot_rover import RoverMode
 from sim.link import SIGNING_REFUSALS, LinkError, Out, mavlink
 from sim.mission import GLOBAL_FRAMES, MISSION, RALLY, Item, MissionProtocol, waypoint
 from sim.scenarios import Scenario

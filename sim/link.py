@@ -23,11 +23,11 @@ os.environ.setdefault("MAVLINK20", "1")  # for anyone importing pymavlink.mavuti
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
-from guardian.mavlink.ardupilot import UNSIGNED_ALLOWED_MSG_IDS  # noqa: E402
 from guardian.mavlink.endpoints import Endpoint, parse_endpoint as parse_any_endpoint  # noqa: E402
 from guardian.mavlink.framing import Framer, LinkError, decode, decoder  # noqa: E402
 from guardian.mavlink.signing import REFUSALS as SIGNING_REFUSALS  # noqa: E402,F401
 from guardian.mavlink.signing import SigningState, signing_key, signing_timestamp  # noqa: E402,F401
+from sim.ardupilot_rover import UNSIGNED_ALLOWED_MSG_IDS  # noqa: E402  (the firmware's rule, the sim's copy)
 
 #: The connection strings the simulator serves on; it never connects out (tcp:).
 SERVED = frozenset({"tcpin", "udpin", "udpout"})
