@@ -406,10 +406,12 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 @click.option("--fault-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the link faults.")
 @click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
               help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
+@click.option("--firmware", type=click.Choice(["ardupilot", "px4"]), default="ardupilot", show_default=True,
+              help="The autopilot's personality: ArduPilot Rover, or a PX4 rover.")
 def sim_command(listen, scenario_path, seed, set_index, mode, speed, config_path, autostart, once, linger_s, home,
         drone_position, default_streams, remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate,
-        reorder, corrupt, fault_seed, fault_direction) -> None:
-    """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and its drones (2, 3, ...)."""
+        reorder, corrupt, fault_seed, fault_direction, firmware) -> None:
+    """Serve the simulated world over MAVLink: a rover autopilot (system 1) and its drones (2, 3, ...)."""
     from sim.autopilot import SimOptions
     from sim.faults import FaultConfig
     from sim.serve import DEFAULT_LISTEN, SimRun, parse_home, serve
@@ -424,6 +426,7 @@ def sim_command(listen, scenario_path, seed, set_index, mode, speed, config_path
             fault_seed=fault_seed, fault_direction=fault_direction,
             options=SimOptions(drone_position=drone_position, remote_id=remote_id, obstacle=obstacle,
                                default_streams=default_streams),
+            firmware=firmware,
         )
         serve(run)
     except (ConfigError, ValueError, OSError) as error:

@@ -371,6 +371,10 @@ class RoverAutopilot:
             return self.params["RTL_SPEED"]
         return self.params["WP_SPEED"] if self.params["WP_SPEED"] > 0 else self.params["CRUISE_SPEED"]
 
+    def waypoint_radius(self) -> float:
+        """How near a waypoint counts as reached: WP_RADIUS (a personality names its own parameter)."""
+        return self.params["WP_RADIUS"]
+
     def local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         n, e, _ = ned_from_geodetic(Geodetic(lat_deg, lon_deg, self.home.alt_m), self.home)
         return n, e
@@ -446,7 +450,7 @@ class RoverAutopilot:
             if guided.submode == "wp" and guided.target is not None:
                 return RoverControl("guided", guided.target, self.speed, release)
             if guided.submode == "heading":
-                if self.now - guided.updated > self.params["GUID_TIMEOUT"]:
+                if self.now - guided.updated > self.params.get("GUID_TIMEOUT", 3.0):
                     guided.submode = "stop"
                 elif guided.speed > 0:
                     rover = self.rover
@@ -534,7 +538,7 @@ class RoverAutopilot:
             run.state = mavlink.MISSION_STATE_NOT_STARTED
             return self._start_mission()
         rover = self.rover
-        radius = max(self.params["WP_RADIUS"], self.config.rover.arrive_radius_m)
+        radius = max(self.waypoint_radius(), self.config.rover.arrive_radius_m)
         if math.hypot(rover.n - run.target[0], rover.e - run.target[1]) > radius:
             return []
         out = [Out(mavlink.MAVLink_mission_item_reached_message(run.seq), (self.sysid, self.compid))]

@@ -128,6 +128,22 @@ class SimRun:
     fault_seed: int = 0
     fault_direction: str = "both"
     options: SimOptions = field(default_factory=SimOptions)
+    firmware: str = "ardupilot"  # the autopilot's personality: FIRMWARES
+
+
+#: The firmware personalities the simulator plays.
+FIRMWARES = ("ardupilot", "px4")
+
+
+def autopilot_class(firmware: str) -> type[RoverAutopilot]:
+    """The autopilot class for a firmware personality; ArduPilot Rover is the default."""
+    if firmware == "px4":
+        from sim.px4_rover import Px4RoverAutopilot
+
+        return Px4RoverAutopilot
+    if firmware != "ardupilot":
+        raise ValueError(f"--firmware '{firmware}': expected one of {', '.join(FIRMWARES)}")
+    return RoverAutopilot
 
 
 def autopilot_for(run: SimRun) -> tuple[RoverAutopilot, int]:
@@ -146,7 +162,7 @@ def autopilot_for(run: SimRun) -> tuple[RoverAutopilot, int]:
         scenario = generate(seed, run.set_index, world.config)
     rng = np.random.default_rng(encounter_seed(seed, scenario.index, WORLD_KEY))
     options = replace(run.options, home=run.home, autostart=run.autostart)
-    return RoverAutopilot(World(world.config), scenario, rng, options), seed
+    return autopilot_class(run.firmware)(World(world.config), scenario, rng, options), seed
 
 
 def build(run: SimRun) -> tuple[RoverAutopilot, SimEndpoint, int]:

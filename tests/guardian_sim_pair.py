@@ -17,9 +17,10 @@ import numpy as np
 
 from guardian.config import GuardianConfig
 from guardian.service import GuardianService
-from sim.autopilot import RoverAutopilot, SimOptions
+from sim.autopilot import SimOptions
 from sim.config import WorldConfig
 from sim.link import Codec, mavlink
+from sim.serve import autopilot_class
 from sim.scenarios import WORLD_KEY, Scenario, encounter_seed, generate
 from sim.world import World
 
@@ -28,9 +29,11 @@ GUARDIAN_CHANNEL, OPERATOR_CHANNEL = 0, 1
 
 class GuardianSimPair:
     def __init__(self, guardian: GuardianConfig, world: WorldConfig, scenario: Scenario, seed: int = 2017,
-                 options: SimOptions = SimOptions(), key: bytes | None = None, before_reply=None):
+                 options: SimOptions = SimOptions(), key: bytes | None = None, before_reply=None,
+                 firmware: str = "ardupilot"):
         rng = np.random.default_rng(encounter_seed(seed, scenario.index, WORLD_KEY))
-        self.autopilot = RoverAutopilot(World(world), scenario, rng, options)
+        self.firmware = firmware
+        self.autopilot = autopilot_class(firmware)(World(world), scenario, rng, options)
         self.service = GuardianService(guardian, np.random.default_rng(0), signing_timestamp=1_000_000)
         self.codec = Codec(key, initial_timestamp=1_000_000 if key else 0)  # the autopilot's side of the link
         self.operator = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -48,8 +51,9 @@ class GuardianSimPair:
 
     @classmethod
     def for_set(cls, guardian: GuardianConfig, world: WorldConfig, set_index: int, seed: int = 2017,
-                key: bytes | None = None, before_reply=None, **options):
-        return cls(guardian, world, generate(seed, set_index, world), seed, SimOptions(**options), key, before_reply)
+                key: bytes | None = None, before_reply=None, firmware: str = "ardupilot", **options):
+        return cls(guardian, world, generate(seed, set_index, world), seed, SimOptions(**options), key, before_reply,
+                   firmware)
 
     def _deliver(self, outs) -> None:
         """Autopilot output to the guardian (operator-only replies are dropped, as on its own link)."""
@@ -102,8 +106,10 @@ class GuardianSimPair:
         return results[-1] if results else None
 
     def start_delivery(self) -> None:
+        """Arm and start the mission, as the operator would: ArduPilot's AUTO is mode 10, PX4's Mission is 4/4."""
         assert self.operator_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
-        assert self.operator_command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10) == mavlink.MAV_RESULT_ACCEPTED
+        mission = (4, 4) if self.firmware == "px4" else (10,)
+        assert self.operator_command(mavlink.MAV_CMD_DO_SET_MODE, 1, *mission) == mavlink.MAV_RESULT_ACCEPTED
 
     def run_until_mission_loaded(self, limit_s: float = 10.0) -> None:
         while self.service.core.goal is None or not self.service.core.refuges:
