@@ -183,8 +183,10 @@ def _load_guardian_config(config_path: Path | None, configuration: str | None):
               help="Where the logs go.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the summary as JSON here.")
+@click.option("--firmware", type=click.Choice(["ardupilot", "px4"]), default="ardupilot", show_default=True,
+              help="The simulated autopilot: ArduPilot Rover, or a PX4 rover.")
 def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path | None, speed: float, out: Path,
-         json_path: Path | None) -> None:
+         json_path: Path | None, firmware: str) -> None:
     """One encounter end to end: the simulator and the guardian daemon as two processes on loopback.
 
     With no options: guardian's own preset on an encounter that doing nothing loses, with what
@@ -203,7 +205,7 @@ def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path |
         plan = DemoPlan(preset=Path(config).resolve(), configuration=None, world=world,
                         set_index=PAPER_SET if set_index is None else set_index)
         _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
-    plan.seed, plan.mode, plan.speed, plan.out = seed, mode, speed, out
+    plan.seed, plan.mode, plan.speed, plan.out, plan.firmware = seed, mode, speed, out, firmware
     try:
         baseline = _doing_nothing(plan.world_file, seed, plan.set_index, mode)
     except ConfigError as error:

@@ -59,6 +59,7 @@ class DemoPlan:
     speed: float = 10.0
     out: Path = Path("runs/demo")
     time_limit_s: float = 180.0  # wall seconds for the whole encounter
+    firmware: str = "ardupilot"  # the simulated autopilot's personality (guardian sim --firmware)
 
     @property
     def world_file(self) -> Path:
@@ -148,8 +149,13 @@ def mission_loaded(decisions: Path) -> bool:
     return "mission" in kinds and "refuges" in kinds
 
 
-def start_delivery(port: int, timeout: float = 10.0) -> None:
-    """As the operator's ground station: arm the rover and switch it to AUTO, each confirmed by its ACK."""
+#: DO_SET_MODE params 1-3 that start the mission, as each firmware numbers it: ArduPilot Rover's AUTO is custom
+#: mode 10 (Rover/mode.h); PX4's Mission is main mode 4 (AUTO), sub mode 4 (MISSION) (px4_custom_mode.h).
+MISSION_MODE = {"ardupilot": (1, 10, 0), "px4": (1, 4, 4)}
+
+
+def start_delivery(port: int, timeout: float = 10.0, firmware: str = "ardupilot") -> None:
+    """As the operator's ground station: arm the rover and start its mission, each confirmed by its ACK."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
@@ -163,11 +169,11 @@ def start_delivery(port: int, timeout: float = 10.0) -> None:
             if time.monotonic() > deadline:
                 raise DemoError("the simulator never answered the operator's heartbeat")
         for command, params in (
-            (mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0)),
-            (mavutil.mavlink.MAV_CMD_DO_SET_MODE, (mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10)),
+            (mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0)),
+            (mavutil.mavlink.MAV_CMD_DO_SET_MODE, MISSION_MODE[firmware]),
         ):
             for attempt in range(4):
-                link.mav.command_long_send(1, 1, command, attempt, *params, 0, 0, 0, 0, 0)
+                link.mav.command_long_send(1, 1, command, attempt, *params, 0, 0, 0, 0)
                 ack = link.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5,
                                       condition=f"COMMAND_ACK.command=={command}")
                 if ack is not None:
@@ -191,7 +197,7 @@ def run_demo(plan: DemoPlan) -> dict:
         sim = processes.start(
             ["sim", "--listen", "udpin:127.0.0.1:0", "--listen", "udpin:127.0.0.1:0",  # the guardian's, the operator's
              "--seed", str(plan.seed), "--set", str(plan.set_index), "--mode", plan.mode, "--speed", str(plan.speed),
-             "--config", str(plan.world_file), "--once", "--linger", str(SIM_LINGER_S)],
+             "--config", str(plan.world_file), "--once", "--linger", str(SIM_LINGER_S), "--firmware", plan.firmware],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )
         guardian_port, operator_port = [int(e.rsplit(":", 1)[1]) for e in sim_endpoints(sim, _logger(sim_log))]
@@ -204,7 +210,7 @@ def run_demo(plan: DemoPlan) -> dict:
         daemon = processes.start(run_args, stdout=daemon_log, stderr=subprocess.STDOUT)
         decisions = plan.out / "decisions.jsonl"
         wait_for(lambda: mission_loaded(decisions), READY_TIMEOUT_S, "guardian downloading the mission", [sim, daemon])
-        start_delivery(operator_port)
+        start_delivery(operator_port, firmware=plan.firmware)
         try:
             outcome = json.loads(outcome_line.get(timeout=plan.time_limit_s))
         except queue.Empty:

@@ -1,17 +1,10 @@
 """Intents to autopilot commands, sans-I/O: ordered, acknowledged, confirmed, retried, and polite.
 
-This is the firmware-neutral half. What a firmware's commands look like (which
-mode drives to a target, how a mode change is asked for, what a target is sent
-as) lives in its command profile, one module each under
-``guardian/mavlink/profiles/``; a profile's commander subclasses
-:class:`Commander` and fills in ``_goto``, ``_hold``, ``_set_mode`` and
-``mode_name``. What every profile shares:
-
-- the task (ResumeTask): back to the mode taken over from (the mode guardian
-  *believed* the rover in at take-over, never a HEARTBEAT's say-so), but only
-  while the guardian still owns the mode; if a person changed it meanwhile the
-  guardian leaves it alone and says so. autotomy (ReleaseParcel): DO_GRIPPER
-  release (common.xml).
+The firmware-neutral half: how a firmware drives to a target, holds and changes
+mode is its command profile's (``guardian/mavlink/profiles/``, a subclass
+filling in ``_goto``, ``_hold``, ``_set_mode``, ``mode_name``). Shared: the
+hand-back (ResumeTask) to the mode *believed* at take-over, only while guardian
+still owns the mode (a person's change is left alone and said), and DO_GRIPPER.
 
 Every COMMAND_LONG / COMMAND_INT waits for its COMMAND_ACK: resent every
 ``ack_timeout_s`` with the confirmation field counting up (the MAVLink command

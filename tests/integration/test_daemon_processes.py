@@ -72,6 +72,32 @@ def test_demo_runs_an_encounter_and_its_log_replays_to_the_same_decisions(tmp_pa
     assert "difference(s)" in compared.stdout and "behaviour #1" in compared.stdout and "(none)" in compared.stdout
 
 
+def test_the_demo_on_a_px4_rover_is_saved_by_hold_and_reposition_and_replays_to_the_same_decisions(tmp_path):
+    out, summary_path = tmp_path / "demo", tmp_path / "summary.json"
+    result = subprocess.run(
+        [sys.executable, "-m", "guardian.cli", "demo", "--firmware", "px4", "--out", str(out), "--json",
+         str(summary_path)], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads(summary_path.read_text())
+    assert summary["outcome"] == "goal" and summary["behaviours"]
+    commands = summary["commands"]
+    assert commands[0]["command"] == "DO_SET_MODE HOLD"  # PX4's Hold: DO_SET_MODE(1, 4, 3)
+    assert any(c["command"].startswith("DO_REPOSITION") for c in commands)
+    assert all(c["ack"] == "ACCEPTED" for c in commands)  # on PX4 every command guardian sends takes an ACK
+    everything, _ = read_decisions(summary["decision_log"])
+    assert not any(r["kind"] == "advisory" for r in everything)
+    assert any(r["kind"] == "profile" and r["name"] == "PX4 rover" for r in everything)
+    recorded = before_stop(everything)
+    config = next(r for r in recorded if r["kind"] == "config")
+    from guardian.config import GuardianConfig
+
+    same = replay((out / "guardian.tlog").read_bytes(), GuardianConfig.model_validate(config["config"]), config["seed"])
+    stop_t = next(r["link_t"] for r in everything if r["kind"] == "stopping")
+    replayed = [r for r in same.records if r["link_t"] <= stop_t]
+    assert behaviour_changes(replayed) == behaviour_changes(recorded)
+    assert commands_of(replayed) == commands_of(recorded)
+
+
 def test_sigkill_leaves_both_logs_readable(tmp_path):
     with running_sim("--listen", "udpin:127.0.0.1:0", "--autostart", "--speed", "4", "--set", "3",
                      "--config", PRESET) as sim:
