@@ -26,8 +26,8 @@ profile it checks):
   is *not* cancelled, as on PX4); TEMPORARILY_REJECTED for a mode it cannot run
   (Mission without a mission, an unknown main or sub mode) (``Commander.cpp``).
 - DO_REPOSITION: param2 must be exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-  (else UNSUPPORTED, PX4 #22100); as COMMAND_INT only frame 5 (else
-  COMMAND_UNSUPPORTED_MAV_FRAME, PX4 #26408); switches to Hold; when armed
+  (else UNSUPPORTED, PX4 #22100); as COMMAND_INT only an absolute global
+  frame, 5 or 0 (else COMMAND_UNSUPPORTED_MAV_FRAME, PX4 #26408); switches to Hold; when armed
   drives to x/y at param1 (<= 0 or NaN: RO_SPEED_LIM), clamped to RO_SPEED_LIM;
   lat/lon not given (INT32_MAX, or NaN in COMMAND_LONG) means "stop here";
   a NaN sent as an int (0x7ff80000) is DENIED (``navigator_main.cpp``,
@@ -54,6 +54,9 @@ CHANGE_MODE = 1  # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
 NOT_GIVEN = 2**31 - 1  # COMMAND_INT x / y: INT32_MAX means NaN
 NAN_AS_INT = 0x7FF80000
 MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME = 9
+#: COMMAND_INT frames taken for DO_REPOSITION: MAV_FRAME_GLOBAL_INT (5), and MAV_FRAME_GLOBAL (0), which MAVLink
+#: now names in its place for COMMAND_INT and which MAVSDK 4.1.0's goto_location sends (seen in a run).
+ABSOLUTE_GLOBAL_FRAMES = (0, 5)
 AUTO_FLAGS = 4 | 8 | 16  # MAV_MODE_FLAG_AUTO_ENABLED | GUIDED_ENABLED | STABILIZE_ENABLED
 
 
@@ -176,7 +179,7 @@ class Px4RoverAutopilot(RoverAutopilot):
         speed, flags = cmd.params[0], cmd.params[1]
         if not math.isfinite(flags) or int(flags) != CHANGE_MODE:
             return mavlink.MAV_RESULT_UNSUPPORTED, []
-        if cmd.is_int and cmd.frame != mavlink.MAV_FRAME_GLOBAL_INT:
+        if cmd.is_int and cmd.frame not in ABSOLUTE_GLOBAL_FRAMES:
             return MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, []
         if cmd.is_int and (cmd.x, cmd.y) == (NAN_AS_INT, NAN_AS_INT):
             return mavlink.MAV_RESULT_DENIED, []

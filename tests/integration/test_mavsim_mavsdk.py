@@ -131,3 +131,50 @@ def test_mavsdk_drives_the_simulated_rover(tmp_path):
         assert outcome["outcome"] == "goal"
         assert math.dist(outcome["rover"], GOAL) <= 0.2
         assert outcome["counters"]["bad_frames"] == 0 and outcome["counters"]["unsigned_rejected"] == 0
+
+
+def test_mavsdk_drives_the_simulated_px4_rover(tmp_path):
+    """The same drive against guardian sim --firmware px4, read as MAVSDK reads a PX4 rover.
+
+    On PX4 a goto is a DO_REPOSITION driven *in Hold*, so hold() after a goto is no mode change and the rover
+    drives on (PX4's behaviour, QGroundControl issue #5707); the test asserts that rather than a stop.
+    """
+    scenario = write_scenario(tmp_path / "far-drone.toml", drone=(150.0, 150.0), goal=GOAL)
+    with running_sim("--listen", "tcpin:127.0.0.1:0", "--scenario", str(scenario), "--speed", SPEED, "--once",
+                     "--firmware", "px4") as sim:
+        sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            sdk.add_any_connection(f"tcpout://127.0.0.1:{sim.port('tcpin')}")
+            system = sdk.first_autopilot(10.0)
+            assert system is not None, "MAVSDK found no autopilot"
+            assert system.autopilot_type() == Autopilot.PX4 and system.vehicle_type() == Vehicle.ROVER
+
+            telemetry, action = Telemetry(system), Action(system)
+            track = Track(telemetry)
+            until(lambda: track.get() is not None, 10, "a position")
+            assert until(lambda: telemetry.flight_mode() == FlightMode.HOLD, 5, "Hold at boot")
+            action.arm()
+            until(telemetry.armed, 5, "armed")
+
+            spot = geodetic_from_ned(3.0, -2.0, 0.0, HOME)
+            action.goto_location(spot.lat_deg, spot.lon_deg, HOME.alt_m, 0.0)
+            until(lambda: track.get()[0] > 0.3, 15, "the rover to move")
+            action.hold()
+            assert telemetry.flight_mode() == FlightMode.HOLD
+            until(lambda: track.near((3.0, -2.0), 0.3), 20, "the rover to reach the goto point, in Hold")
+
+            mission = Mission(system)
+            goal = geodetic_from_ned(*GOAL, 0.0, HOME)
+            mission.upload_mission(MissionPlan([MissionItem(
+                latitude_deg=goal.lat_deg, longitude_deg=goal.lon_deg, relative_altitude_m=0.0, speed_m_s=1.0,
+                is_fly_through=True, acceptance_radius_m=0.2)]))
+            downloaded = mission.download_mission().mission_items
+            assert [(round(i.latitude_deg, 7), round(i.longitude_deg, 7)) for i in downloaded] == [
+                (round(goal.lat_deg, 7), round(goal.lon_deg, 7))]
+            mission.start_mission()
+            until(lambda: telemetry.flight_mode() == FlightMode.MISSION, 5, "MISSION mode")
+            until(lambda: track.near(GOAL, 0.3), 30, "the rover to reach the goal")
+        finally:
+            sdk.destroy()
+        outcome = json.loads(sim.wait_stdout(timeout=15).strip().splitlines()[-1])
+        assert outcome["outcome"] == "goal"
