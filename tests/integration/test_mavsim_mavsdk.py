@@ -70,6 +70,19 @@ class Track:
         return before is not None and after is not None and math.dist(before, after) < 0.01
 
 
+def deliver(mission, telemetry, track: Track, places) -> None:
+    """Upload a mission through ``places`` (Geodetic), check it downloads the same, start it, see it reach GOAL."""
+    items = [MissionItem(latitude_deg=p.lat_deg, longitude_deg=p.lon_deg, relative_altitude_m=0.0,
+                         speed_m_s=1.0, is_fly_through=True, acceptance_radius_m=0.2) for p in places]
+    mission.upload_mission(MissionPlan(items))
+    downloaded = mission.download_mission().mission_items
+    assert [(round(i.latitude_deg, 7), round(i.longitude_deg, 7)) for i in downloaded] == [
+        (round(p.lat_deg, 7), round(p.lon_deg, 7)) for p in places]
+    mission.start_mission()
+    until(lambda: telemetry.flight_mode() == FlightMode.MISSION, 5, "MISSION mode")
+    until(lambda: track.near(GOAL, 0.3), 30, "the rover to reach the goal")
+
+
 def test_mavsdk_drives_the_simulated_rover(tmp_path):
     scenario = write_scenario(tmp_path / "far-drone.toml", drone=(150.0, 150.0), goal=GOAL)
     with running_sim("--listen", "tcpin:127.0.0.1:0", "--scenario", str(scenario), "--speed", SPEED, "--once") as sim:
@@ -116,15 +129,7 @@ def test_mavsdk_drives_the_simulated_rover(tmp_path):
             mission = Mission(system)
             via = geodetic_from_ned(2.0, 2.0, 0.0, HOME)
             goal = geodetic_from_ned(*GOAL, 0.0, HOME)
-            items = [MissionItem(latitude_deg=p.lat_deg, longitude_deg=p.lon_deg, relative_altitude_m=0.0,
-                                 speed_m_s=1.0, is_fly_through=True, acceptance_radius_m=0.2) for p in (via, goal)]
-            mission.upload_mission(MissionPlan(items))
-            downloaded = mission.download_mission().mission_items
-            assert [(round(i.latitude_deg, 7), round(i.longitude_deg, 7)) for i in downloaded] == [
-                (round(p.lat_deg, 7), round(p.lon_deg, 7)) for p in (via, goal)]
-            mission.start_mission()
-            until(lambda: telemetry.flight_mode() == FlightMode.MISSION, 5, "MISSION mode")
-            until(lambda: track.near(GOAL, 0.3), 30, "the rover to reach the goal")
+            deliver(mission, telemetry, track, (via, goal))
         finally:
             sdk.destroy()
         outcome = json.loads(sim.wait_stdout(timeout=15).strip().splitlines()[-1])
@@ -163,17 +168,7 @@ def test_mavsdk_drives_the_simulated_px4_rover(tmp_path):
             assert telemetry.flight_mode() == FlightMode.HOLD
             until(lambda: track.near((3.0, -2.0), 0.3), 20, "the rover to reach the goto point, in Hold")
 
-            mission = Mission(system)
-            goal = geodetic_from_ned(*GOAL, 0.0, HOME)
-            mission.upload_mission(MissionPlan([MissionItem(
-                latitude_deg=goal.lat_deg, longitude_deg=goal.lon_deg, relative_altitude_m=0.0, speed_m_s=1.0,
-                is_fly_through=True, acceptance_radius_m=0.2)]))
-            downloaded = mission.download_mission().mission_items
-            assert [(round(i.latitude_deg, 7), round(i.longitude_deg, 7)) for i in downloaded] == [
-                (round(goal.lat_deg, 7), round(goal.lon_deg, 7))]
-            mission.start_mission()
-            until(lambda: telemetry.flight_mode() == FlightMode.MISSION, 5, "MISSION mode")
-            until(lambda: track.near(GOAL, 0.3), 30, "the rover to reach the goal")
+            deliver(Mission(system), telemetry, track, (geodetic_from_ned(*GOAL, 0.0, HOME),))  # no home item on PX4
         finally:
             sdk.destroy()
         outcome = json.loads(sim.wait_stdout(timeout=15).strip().splitlines()[-1])
