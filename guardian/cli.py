@@ -225,8 +225,10 @@ def _load_guardian_config(config_path: Path | None, configuration: str | None):
               help="Where the logs go.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the summary as JSON here.")
+@click.option("--firmware", type=click.Choice(["ardupilot", "px4"]), default="ardupilot", show_default=True,
+              help="The simulated autopilot: ArduPilot Rover, or a PX4 rover.")
 def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path | None, speed: float, out: Path,
-         json_path: Path | None) -> None:
+         json_path: Path | None, firmware: str) -> None:
     """One encounter end to end: the simulator and the guardian daemon as two processes on loopback.
 
     With no options: guardian's own preset on an encounter that doing nothing loses, with what
@@ -247,7 +249,7 @@ def demo(seed: int, set_index: int | None, mode: str, config: str, world: Path |
         plan = DemoPlan(preset=shipped_file(config).resolve(), configuration=None, world=world,
                         set_index=PAPER_SET if set_index is None else set_index)
         _load_guardian_config(plan.preset, None)  # a bad preset is refused here, with its key and reason
-    plan.seed, plan.mode, plan.speed, plan.out = seed, mode, speed, out
+    plan.seed, plan.mode, plan.speed, plan.out, plan.firmware = seed, mode, speed, out, firmware
     try:
         baseline = _doing_nothing(plan.world_file, seed, plan.set_index, mode)
     except ConfigError as error:
@@ -450,10 +452,12 @@ def plot_campaign_command(directory: Path, out: Path | None) -> None:
 @click.option("--fault-seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the link faults.")
 @click.option("--fault-direction", type=click.Choice(["both", "out", "in"]), default="both", show_default=True,
               help="Which way the faults apply: to what the sim sends (out), receives (in), or both.")
+@click.option("--firmware", type=click.Choice(["ardupilot", "px4"]), default="ardupilot", show_default=True,
+              help="The autopilot's personality: ArduPilot Rover, or a PX4 rover.")
 def sim_command(listen, scenario_path, seed, set_index, mode, speed, config_path, autostart, once, linger_s, home,
         drone_position, default_streams, remote_id, obstacle, signing_key, loss, latency_ms, jitter_ms, duplicate,
-        reorder, corrupt, fault_seed, fault_direction) -> None:
-    """Serve the simulated world over MAVLink: an ArduPilot Rover autopilot (system 1) and its drones (2, 3, ...)."""
+        reorder, corrupt, fault_seed, fault_direction, firmware) -> None:
+    """Serve the simulated world over MAVLink: a rover autopilot (system 1) and its drones (2, 3, ...)."""
     from sim.autopilot import SimOptions
     from sim.faults import FaultConfig
     from sim.serve import DEFAULT_LISTEN, SimRun, parse_home, serve
@@ -468,6 +472,7 @@ def sim_command(listen, scenario_path, seed, set_index, mode, speed, config_path
             fault_seed=fault_seed, fault_direction=fault_direction,
             options=SimOptions(drone_position=drone_position, remote_id=remote_id, obstacle=obstacle,
                                default_streams=default_streams),
+            firmware=firmware,
         )
         serve(run)
     except (ConfigError, ValueError, OSError) as error:

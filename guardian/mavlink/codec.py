@@ -46,7 +46,7 @@ from guardian.mavlink.units import (
 THREAT_SOURCES = frozenset({"ADSB_VEHICLE", "OPEN_DRONE_ID_LOCATION", "OBSTACLE_DISTANCE_3D"})
 #: Handed on as they are, for the commander (ACKs, target feedback) and the mission downloads.
 LINK_MESSAGES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "MISSION_REQUEST_INT",
-                           "MISSION_REQUEST", "STATUSTEXT", "POSITION_TARGET_GLOBAL_INT"})
+                           "MISSION_REQUEST", "STATUSTEXT", "POSITION_TARGET_GLOBAL_INT", "PARAM_VALUE"})
 #: Every message the decoder acts on; anything else it drops unread (replay need not decode it).
 WANTED_MESSAGES = THREAT_SOURCES | LINK_MESSAGES | {
     "HEARTBEAT", "HOME_POSITION", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS", "MISSION_CURRENT"}
@@ -62,13 +62,14 @@ class AutopilotStatus:
     """The autopilot's HEARTBEAT: its mode (custom_mode), whether it is armed, and what it is.
 
     ``autopilot`` (MAV_AUTOPILOT) and ``vehicle_type`` (MAV_TYPE) say how to read
-    the mode: custom_mode 4 is HOLD on ArduPilot Rover but GUIDED on ArduCopter.
+    the mode: only the command profile that fits them knows what the number means
+    (guardian/mavlink/profiles/), so they have no default.
     """
 
     mode: int
     armed: bool
-    autopilot: int = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-    vehicle_type: int = mavlink.MAV_TYPE_GROUND_ROVER
+    autopilot: int
+    vehicle_type: int
 
 
 @dataclass(frozen=True, slots=True)
