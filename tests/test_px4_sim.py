@@ -18,7 +18,9 @@ from sim.config import WorldConfig
 
 from .guardian_sim_pair import GuardianSimPair
 from .mavsim_support import Gcs, distance_to, lat_lon_of, of_type, scenario
-from .test_guardian_with_sim import CAMPAIGN, mode_changes
+# Set 10 in the paper's world as first modelled, where A saves the rover (as tests/test_guardian_with_sim.py plays it).
+from .test_guardian_with_sim import FIRST_MODEL as CAMPAIGN
+from .test_guardian_with_sim import mode_changes
 
 HOLD, MISSION, RTL, MANUAL = 0x03040000, 0x04040000, 0x05040000, 0x00010000
 INT32_MAX = 2**31 - 1
