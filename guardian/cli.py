@@ -29,8 +29,19 @@ def main() -> None:
 @click.option("--trace", "traces", type=click.IntRange(min=0), multiple=True,
               help="Also write the decision log of initial set K, every mode and configuration (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--link", is_flag=True,
+              help="Play every encounter through the real bytes: guardian's service against the simulator's "
+                   "autopilot, in memory, with the link faults below (seeded from the campaign seed).")
+@click.option("--loss", type=click.FloatRange(0, 1), default=0.0, help="With --link: packet loss probability.")
+@click.option("--latency-ms", type=click.FloatRange(0, 60000), default=0.0, help="With --link: one-way delay.")
+@click.option("--jitter-ms", type=click.FloatRange(0, 60000), default=0.0, help="With --link: delay spread (+-).")
+@click.option("--duplicate", type=click.FloatRange(0, 1), default=0.0, help="With --link: duplication probability.")
+@click.option("--reorder", type=click.FloatRange(0, 1), default=0.0, help="With --link: reordering probability.")
+@click.option("--corrupt", type=click.FloatRange(0, 1), default=0.0,
+              help="With --link: probability one byte of a packet is changed.")
 def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None, seed: int | None,
-             traces: tuple[int, ...], quiet: bool) -> None:
+             traces: tuple[int, ...], quiet: bool, link: bool, loss: float, latency_ms: float, jitter_ms: float,
+             duplicate: float, reorder: float, corrupt: float) -> None:
     """Run the paper's experiment: every initial set x pursuit mode x configuration."""
     from tqdm import tqdm
 
@@ -46,11 +57,17 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     except ConfigError as error:
         raise click.ClickException(str(error)) from None
     workers = workers or default_workers()
+    faults = _link_faults(link, loss, latency_ms, jitter_ms, duplicate, reorder, corrupt)
     total = sum(len(specs(plan)) for plan in plans)
     runs = []
     with tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
         for plan in plans:
-            results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
+            if link:
+                from sim.link_campaign import run_link_campaign
+
+                results, wall_s = run_link_campaign(plan, faults, workers=workers, progress=bar.update)
+            else:
+                results, wall_s = run_campaign(plan, workers=workers, progress=bar.update)
             runs.append((plan, results, wall_s))
     if len(runs) == 1 and runs[0][0].variant is None:  # a plain campaign: the files as they always were
         plan, results, wall_s = runs[0]
@@ -80,6 +97,19 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
                     log = out / "traces" / f"set{set_index:03d}{suffix}-{mode}-{configuration}.jsonl"
                     write_trace(records, log)
                     click.echo(f"trace: {log}  plot: {plot_encounter(records, log.with_suffix('.png'))}")
+
+
+def _link_faults(link: bool, loss: float, latency_ms: float, jitter_ms: float, duplicate: float, reorder: float,
+                 corrupt: float):
+    """The link campaign's faults; fault options without --link are a mistake worth saying."""
+    from sim.faults import FaultConfig
+
+    faults = FaultConfig(loss=loss, latency_s=latency_ms / 1000, jitter_s=jitter_ms / 1000, duplicate=duplicate,
+                         reorder=reorder, corrupt=corrupt)
+    if faults.active and not link:
+        raise click.UsageError("--loss, --latency-ms, --jitter-ms, --duplicate, --reorder and --corrupt "
+                               "need --link (the in-process campaign has no link)")
+    return faults
 
 
 @main.command()

@@ -1,0 +1,156 @@
+"""A campaign through the real bytes: every encounter is GuardianService against the simulator's autopilot.
+
+Where sim/campaign.py feeds the sans-I/O core the world's observations
+directly, here each encounter runs the whole daemon protocol object
+(sim/guardian_pair.py): telemetry encoded as MAVLink, streams requested, the
+mission and rally points downloaded, modes and targets commanded and
+confirmed, over an in-memory link that can lose, delay, duplicate, reorder
+and corrupt packets (sim/faults.py). No sockets and no clock: an encounter is
+a pure function of (campaign seed, set, mode, configuration, faults), so the
+same seed gives the same CSV, and the results are the in-process campaign's
+EncounterResult, written by the same writers (encounters.csv, summary.json).
+
+What the bytes add, on a clean link, is what the closing note of
+bench/link.py counts: positions quantised to degE7 and millimetres, telemetry
+at its stream rates rather than every world step, and commands that take a
+round trip (and are re-sent until confirmed) before the rover obeys.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from guardian.trigger import DONE
+from sim import oracle
+from sim.campaign import Campaign, set_specs
+from sim.faults import FaultConfig, FaultCounters
+from sim.guardian_pair import GuardianSimPair, PairError
+from sim.metrics import EncounterResult
+from sim.scenarios import GUARDIAN_KEY, encounter_seed, generate
+
+#: encounter_seed's role for the link faults, beside the scenario's, the world's and the guardian's (0, 1, 2).
+LINK_KEY = 3
+#: How long the guardian may take to download the mission and rally points before the operator starts
+#: the delivery anyway (a person does not wait for the companion computer); ample at 30 % loss.
+MISSION_WAIT_S = 30.0
+#: Simulated time allowed beyond the world's limit (the wait for the mission, command round trips).
+END_MARGIN_S = 10.0
+
+
+def link_seed(campaign_seed: int, set_index: int) -> np.random.SeedSequence:
+    """The faults' seed for one initial set: the same for every mode and configuration played on it
+    (common random numbers), independent of the world's and the guardian's generators."""
+    return encounter_seed(campaign_seed, set_index, LINK_KEY)
+
+
+def run_link_encounter(
+    campaign: Campaign, set_index: int, mode: str, configuration: str, faults: FaultConfig = FaultConfig(),
+    escapable: bool | None = None, counters: FaultCounters | None = None,
+) -> EncounterResult:
+    """One encounter over the bytes, to its end. ``counters``, if given, adds up the faults met."""
+    world_config = campaign.world_for(mode)
+    scenario = generate(campaign.seed, set_index, world_config)
+    # The core draws from the generator the in-process campaign gives it, so protean flight
+    # takes the same turns; only what the link does to the messages differs.
+    core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
+    pair = GuardianSimPair(campaign.guardian_for(configuration), world_config, scenario, campaign.seed,
+                           core_rng=core_rng, faults=faults, fault_seed=link_seed(campaign.seed, set_index))
+    while not pair.mission_loaded() and pair.now < MISSION_WAIT_S:
+        pair.step()
+    pair.start_delivery()
+    pair.run_encounter(limit_s=pair.now + world_config.time_limit_s + END_MARGIN_S)
+    state = pair.autopilot.world_state
+    started = pair.autopilot.encounter_start or 0.0
+    rover = state.rover
+    final = min(math.sqrt((rover.n - d.n) ** 2 + (rover.e - d.e) ** 2 + d.altitude**2) for d in state.drones)
+    trigger = pair.service.core.trigger
+    if counters is not None:
+        for link_faults in pair.faults.values():
+            for name, value in link_faults.counters.as_dict().items():
+                setattr(counters, name, getattr(counters, name) + value)
+    return EncounterResult(
+        set_index=set_index,
+        mode=mode,
+        configuration=configuration,
+        outcome=state.outcome or "timeout",
+        end_time_s=round(state.t, 6),
+        final_distance_m=final,
+        min_distance_m=state.min_distance_m,
+        # on the encounter's clock, as the in-process campaign reports them (the guardian's starts at boot)
+        triggered={str(b): max(0.0, t - started) for b, t in trigger.triggered().items()},
+        behaviour_changes=sum(1 for change in trigger.changes if change.current is not DONE),
+        parcel_released=not rover.has_parcel,
+        parcel_taken=state.parcel_taken,
+        escapable=escapable,
+    )
+
+
+def run_link_set(campaign: Campaign, set_index: int, mode: str, faults: FaultConfig = FaultConfig(),
+                 counters: FaultCounters | None = None) -> list[EncounterResult]:
+    """Every configuration on one initial set and mode, the escape oracle run once for them all."""
+    world_config = campaign.world_for(mode)
+    verdict = oracle.escapable(world_config, campaign.seed, generate(campaign.seed, set_index, world_config))
+    return [run_link_encounter(campaign, set_index, mode, name, faults, verdict, counters)
+            for name in campaign.configurations]
+
+
+_WORKER: tuple[Campaign, FaultConfig] | None = None
+
+
+def _init_worker(campaign: Campaign, faults: FaultConfig) -> None:
+    global _WORKER
+    _WORKER = (campaign, faults)
+
+
+def _run_set(spec: tuple[int, str]) -> tuple[list[EncounterResult], dict[str, int]]:
+    assert _WORKER is not None
+    return _run_one(_WORKER[0], spec, _WORKER[1])
+
+
+def run_link_campaign(
+    campaign: Campaign, faults: FaultConfig = FaultConfig(), workers: int = 1, progress=None,
+    counters: FaultCounters | None = None,
+) -> tuple[list[EncounterResult], float]:
+    """All encounters over the bytes, in the in-process campaign's order, and the wall time they took.
+
+    ``progress(n)`` is called as n encounters finish; ``counters`` adds up the faults met.
+    """
+    todo = set_specs(campaign)
+    started = time.perf_counter()
+    results: list[EncounterResult] = []
+    pool = None
+    if workers <= 1:
+        batches = (_run_one(campaign, spec, faults) for spec in todo)
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign, faults))
+        batches = pool.map(_run_set, todo, chunksize=max(1, len(todo) // (workers * 8)))
+    try:
+        for batch, met in batches:
+            results.extend(batch)
+            if counters is not None:
+                for name, value in met.items():
+                    setattr(counters, name, getattr(counters, name) + value)
+            if progress:
+                progress(len(batch))
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    return results, time.perf_counter() - started
+
+
+def _run_one(campaign: Campaign, spec: tuple[int, str], faults: FaultConfig):
+    counters = FaultCounters()
+    return run_link_set(campaign, *spec, faults, counters), counters.as_dict()
+
+
+def link_summary(faults: FaultConfig, counters: FaultCounters) -> dict:
+    """What summary.json says about the link: the fault settings and what they did."""
+    return {"faults": faults.model_dump(), "packets": counters.as_dict()}
+
+
+__all__ = ["LINK_KEY", "PairError", "link_seed", "link_summary", "run_link_campaign", "run_link_encounter",
+           "run_link_set"]
