@@ -67,3 +67,27 @@ def test_empty_mission_completes():
     d.start(0.0)
     assert kinds(d.on_message(count(0), 0.1)) == [("MISSION_ACK", None)]
     assert d.done and d.items == []
+
+
+def test_a_download_that_got_no_answer_is_tried_again_and_the_rally_points_do_not_wait_for_it():
+    # On a lossy link every try of one request is lost now and then (30 % each way: about 1 in 8);
+    # giving up for good left the guardian without a goal or refuges for the whole encounter.
+    import numpy as np
+
+    from guardian.beliefs.places import DOWNLOAD_RETRY_S
+    from guardian.config import GuardianConfig
+    from guardian.service import GuardianService
+
+    places = GuardianService(GuardianConfig(), np.random.default_rng(0)).places
+
+    def asked(messages):
+        return [(m.get_type(), m.mission_type) for m in messages]
+
+    list_request = "MISSION_REQUEST_LIST"
+    assert asked(places.start(0.0)) == [(list_request, mavlink.MAV_MISSION_TYPE_MISSION)]
+    assert asked(places.poll(1.0) + places.poll(2.0)) == [(list_request, mavlink.MAV_MISSION_TYPE_MISSION)] * 2
+    assert asked(places.poll(3.0)) == [(list_request, mavlink.MAV_MISSION_TYPE_RALLY)]  # the mission failed
+    assert any("trying again" in text for text, _ in places.take_notices())
+    for t in (4.0, 5.0, 6.0):  # the rally download gets no answer either, and fails in turn
+        places.poll(t)
+    assert asked(places.poll(3.0 + DOWNLOAD_RETRY_S)) == [(list_request, mavlink.MAV_MISSION_TYPE_MISSION)]

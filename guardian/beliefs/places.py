@@ -39,6 +39,10 @@ RALLY_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_RALLY_POINT})
 
 MOVE_REPORT_M = 0.5  # the autopilot's home moved by less than this since the last report: not worth a record
 AGREE_M = 1.0  # two home reports this close agree (the autopilot answers guardian's requests with the same)
+# A download that got no answer is tried again after this long: on a lossy link (30 % each way) every
+# try of one request is lost now and then, and a guardian that gave up would stay without a goal and
+# refuges for good. Failures from conflicting answers (a forger racing the autopilot) are not retried.
+DOWNLOAD_RETRY_S = 5.0
 
 
 def horizontal_m(a: Geodetic, b: Geodetic) -> float:
@@ -153,6 +157,7 @@ class Places:
                                                   own=(link.system_id, link.component_id), rejected=rejected)
                           for name, kind in MISSION_TYPES.items()}
         self.rally_after_mission = False
+        self.retry_at: dict[str, float] = {}  # name -> when a download that got no answer starts again
         self.loaded: dict[str, list] = {}  # downloaded items not yet placed (no home yet)
         self.notices: list[tuple[str, str]] = []  # (text, severity)
         self.records: list[dict] = []
@@ -166,7 +171,17 @@ class Places:
         return self._each(lambda download: download.on_message(message, now), now)
 
     def poll(self, now: float) -> list:
-        return self._each(lambda download: download.poll(now), now)
+        return self._each(lambda download: download.poll(now), now) + self._retry(now)
+
+    def _retry(self, now: float) -> list:
+        """Start again a download that got no answer, once its wait is over and no other one runs."""
+        if any(download.active for download in self.downloads.values()):
+            return []
+        for name, at in sorted(self.retry_at.items(), key=lambda item: item[1]):
+            if now >= at:
+                del self.retry_at[name]
+                return self.downloads[name].start(now)
+        return []
 
     def _each(self, feed: Callable[[MissionDownloader], list], now: float) -> list:
         out = []
@@ -188,7 +203,15 @@ class Places:
         if not was_active or download.active:
             return []
         if download.failed:
-            self.notices.append((f"{name} download failed: {download.failed}", "warning"))
+            if download.conflicts >= download.attempts:  # someone else answers: asking again helps no one
+                self.notices.append((f"{name} download failed: {download.failed}", "warning"))
+                return []
+            self.notices.append((f"{name} download failed: {download.failed}; trying again in "
+                                 f"{DOWNLOAD_RETRY_S:.0f} s", "warning"))
+            self.retry_at[name] = now + DOWNLOAD_RETRY_S
+            if name == "mission" and self.rally_after_mission:  # the rally points need not wait for it
+                self.rally_after_mission = False
+                return self.downloads["rally"].start(now)
             return []
         if name == "mission" and self.rally_after_mission:
             self.rally_after_mission = False
