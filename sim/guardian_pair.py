@@ -183,6 +183,11 @@ class GuardianSimPair:
     def mission_loaded(self) -> bool:
         return self.service.core.goal is not None and bool(self.service.core.refuges)
 
+    def guardian_ready(self) -> bool:
+        """What an operator would wait for before starting a delivery: the mission and rally points loaded,
+        home believed, and own positions trusted (not degraded)."""
+        return self.mission_loaded() and self.service.places.home.origin is not None and self.service.degraded is None
+
     def run_until_mission_loaded(self, limit_s: float = 10.0) -> None:
         while not self.mission_loaded():
             if self.now >= limit_s:

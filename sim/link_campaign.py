@@ -34,9 +34,12 @@ from sim.scenarios import GUARDIAN_KEY, encounter_seed, generate
 
 #: encounter_seed's role for the link faults, beside the scenario's, the world's and the guardian's (0, 1, 2).
 LINK_KEY = 3
-#: How long the guardian may take to download the mission and rally points before the operator starts
-#: the delivery anyway (a person does not wait for the companion computer); ample at 30 % loss.
-MISSION_WAIT_S = 30.0
+#: How long the operator waits for the guardian to be ready (mission and rally points loaded, home
+#: believed, own positions trusted) before starting the delivery anyway: a person does not wait for
+#: the companion computer for ever. At 30 % loss home alone can take tens of seconds (it must be
+#: reported twice alike, asked for once a second), and a guardian not ready when the rover sets off
+#: holds it (daemon.safety.degraded_action) once its own positions are stale.
+READY_WAIT_S = 60.0
 #: Simulated time allowed beyond the world's limit (the wait for the mission, command round trips).
 END_MARGIN_S = 10.0
 
@@ -59,7 +62,7 @@ def run_link_encounter(
     core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
     pair = GuardianSimPair(campaign.guardian_for(configuration), world_config, scenario, campaign.seed,
                            core_rng=core_rng, faults=faults, fault_seed=link_seed(campaign.seed, set_index))
-    while not pair.mission_loaded() and pair.now < MISSION_WAIT_S:
+    while not pair.guardian_ready() and pair.now < READY_WAIT_S:
         pair.step()
     pair.start_delivery()
     pair.run_encounter(limit_s=pair.now + world_config.time_limit_s + END_MARGIN_S)
