@@ -197,6 +197,8 @@ class GuardianSimPair:
     def run_encounter(self, limit_s: float = 200.0) -> dict:
         while self.autopilot.world_state is None or self.autopilot.world_state.outcome is None:
             if self.now >= limit_s:
-                raise PairError("the encounter did not end")
+                ap = self.autopilot
+                raise PairError(f"the encounter did not end by {limit_s:.1f} s (phase {ap.phase}, mode {ap.mode}, "
+                                f"armed {ap.armed}, guardian degraded: {self.service.degraded})")
             self.step()
         return {"outcome": self.autopilot.world_state.outcome, "t": self.autopilot.world_state.t}

@@ -24,11 +24,13 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from guardian.mavlink.ardupilot import RoverMode
 from guardian.trigger import DONE
 from sim import oracle
 from sim.campaign import Campaign, set_specs
 from sim.faults import FaultConfig, FaultCounters
 from sim.guardian_pair import GuardianSimPair, PairError
+from sim.link import mavlink
 from sim.metrics import EncounterResult
 from sim.scenarios import GUARDIAN_KEY, encounter_seed, generate
 
@@ -40,6 +42,9 @@ LINK_KEY = 3
 #: reported twice alike, asked for once a second), and a guardian not ready when the rover sets off
 #: holds it (daemon.safety.degraded_action) once its own positions are stale.
 READY_WAIT_S = 60.0
+#: A rover that an unready guardian held before the encounter began (daemon.safety.degraded_action)
+#: waits in HOLD; the operator sets AUTO again every so often, as a person at the ground station would.
+OPERATOR_RETRY_S, OPERATOR_RETRIES = 5.0, 6
 #: Simulated time allowed beyond the world's limit (the wait for the mission, command round trips).
 END_MARGIN_S = 10.0
 
@@ -64,7 +69,7 @@ def run_link_encounter(
                            core_rng=core_rng, faults=faults, fault_seed=link_seed(campaign.seed, set_index))
     while not pair.guardian_ready() and pair.now < READY_WAIT_S:
         pair.step()
-    pair.start_delivery()
+    start_encounter(pair)
     pair.run_encounter(limit_s=pair.now + world_config.time_limit_s + END_MARGIN_S)
     state = pair.autopilot.world_state
     started = pair.autopilot.encounter_start or 0.0
@@ -90,6 +95,20 @@ def run_link_encounter(
         parcel_taken=state.parcel_taken,
         escapable=escapable,
     )
+
+
+def start_encounter(pair: GuardianSimPair) -> None:
+    """Arm and set AUTO, and set AUTO again while the rover is still held before the encounter began."""
+    pair.start_delivery()
+    for _ in range(OPERATOR_RETRIES):
+        deadline = pair.now + OPERATOR_RETRY_S
+        while pair.autopilot.phase == "pre" and pair.now < deadline:
+            pair.step()
+        if pair.autopilot.phase != "pre":
+            return
+        pair.operator_command(mavlink.MAV_CMD_DO_SET_MODE, 1, RoverMode.AUTO)
+    raise PairError(f"the encounter never began: the rover stayed in mode {pair.autopilot.mode} "
+                    f"(guardian degraded: {pair.service.degraded})")
 
 
 def run_link_set(campaign: Campaign, set_index: int, mode: str, faults: FaultConfig = FaultConfig(),
