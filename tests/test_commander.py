@@ -215,3 +215,21 @@ def test_no_home_means_no_target_no_speed_and_a_notice():
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
     assert [m.get_type() for m in c.take_outgoing()] == ["COMMAND_LONG"]  # the mode change only
     assert any("no home position" in n for n in c.notices)
+
+
+def test_a_take_over_before_the_hand_back_shows_hands_back_to_the_mode_handed_back_to():
+    # At 30 % loss: a degraded HOLD, telemetry back and AUTO handed back, then HOLD again before any
+    # heartbeat showed AUTO. The second take-over used to save HOLD, and its hand-back sent HOLD.
+    c = commander()
+    c.hold_now(10.0, 0.0, "autopilot heartbeat lost for 3.0 s")
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
+    c.on_status(AutopilotStatus(RoverMode.HOLD, True), 0.2)
+    c.take_outgoing()
+    c.apply([ResumeTask()], 11.0, 1.0)
+    assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, float(RoverMode.AUTO), 0)]
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 1.1)
+    c.hold_now(12.0, 2.0, "autopilot heartbeat lost for 3.0 s")  # the heartbeats still say HOLD
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 2.1)
+    c.take_outgoing()
+    c.apply([ResumeTask()], 13.0, 3.0)
+    assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, float(RoverMode.AUTO), 0)]

@@ -128,6 +128,7 @@ class RoverCommander:
     rejected: Counter[str] = field(default_factory=Counter)
     autopilot_mode: int | None = None  # as the mode belief has it
     saved_mode: int | None = None  # the mode taken over from
+    handed_back_to: int | None = None  # the mode last handed back to, until the heartbeats show it
     owned_mode: int | None = None  # the mode the guardian set and still owns
     overridden: bool = False  # someone else changed the mode while the guardian owned it
     speed_set: float | None = None
@@ -196,8 +197,15 @@ class RoverCommander:
             self.speed_set = intent.speed_mps
 
     def _take_over(self) -> None:
-        if self.saved_mode is None and self.autopilot_mode is not None:
-            self.saved_mode = self.autopilot_mode
+        if self.saved_mode is None:
+            if self.handed_back_to is not None and self.autopilot_mode != self.handed_back_to:
+                # Taken over again before the heartbeats showed the hand-back (a lossy link: a degraded
+                # HOLD, a hand-back, another HOLD within a second or two): the rover was going back to
+                # that mode, so that is the one to hand back, not the HOLD guardian itself left behind.
+                self.saved_mode = self.handed_back_to
+            elif self.autopilot_mode is not None:
+                self.saved_mode = self.autopilot_mode
+        self.handed_back_to = None
 
     def _hand_back(self, core_t: float, now: float) -> None:
         if self.saved_mode is None:
@@ -208,6 +216,7 @@ class RoverCommander:
             step = self._set_mode(self.saved_mode)
             step.urgent = False
             self._queue(step, core_t, now)
+            self.handed_back_to = self.saved_mode
         self.saved_mode = None
         self.overridden = False
         self.speed_set = self.target_set = None
