@@ -233,3 +233,18 @@ def test_a_take_over_before_the_hand_back_shows_hands_back_to_the_mode_handed_ba
     c.take_outgoing()
     c.apply([ResumeTask()], 13.0, 3.0)
     assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, float(RoverMode.AUTO), 0)]
+
+
+def test_handing_back_the_mode_guardian_itself_holds_sends_nothing():
+    # A degraded HOLD of a rover parked in HOLD, then telemetry back: a hand-back to HOLD would undo
+    # the AUTO a person set meanwhile, before the heartbeats showed it.
+    c = commander()
+    c.on_status(AutopilotStatus(RoverMode.HOLD, False), 0.0)
+    c.hold_now(10.0, 0.0, "own-state telemetry stale")
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
+    c.take_outgoing()
+    c.apply([ResumeTask()], 11.0, 1.0)
+    assert sent(c) == []
+    assert c.saved_mode is None and c.owned_mode is None
+    c.on_status(AutopilotStatus(RoverMode.AUTO, True), 2.0)  # the person's start
+    assert not c.overridden

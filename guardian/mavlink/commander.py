@@ -212,6 +212,12 @@ class RoverCommander:
             return
         if self.overridden:
             self.notices.append("threat cleared; mode was changed by someone else, leaving it as it is")
+        elif self.saved_mode == self._mode_after_queue():
+            # Taken over from the mode guardian itself holds (a degraded HOLD of a rover parked in HOLD):
+            # nothing to hand back, and sending it would undo a start a person made since, before the
+            # heartbeats showed it (the link campaign's operator starting the rover as guardian recovers).
+            # Guardian no longer owns the mode, so that start is no one overriding it either.
+            self.owned_mode = None
         else:
             step = self._set_mode(self.saved_mode)
             step.urgent = False
