@@ -169,10 +169,5 @@ def _run_one(campaign: Campaign, spec: tuple[int, str], faults: FaultConfig):
     return run_link_set(campaign, *spec, faults, counters), counters.as_dict()
 
 
-def link_summary(faults: FaultConfig, counters: FaultCounters) -> dict:
-    """What summary.json says about the link: the fault settings and what they did."""
-    return {"faults": faults.model_dump(), "packets": counters.as_dict()}
-
-
-__all__ = ["LINK_KEY", "PairError", "link_seed", "link_summary", "run_link_campaign", "run_link_encounter",
+__all__ = ["LINK_KEY", "PairError", "link_seed", "run_link_campaign", "run_link_encounter",
            "run_link_set"]
