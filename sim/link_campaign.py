@@ -24,7 +24,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from guardian.mavlink.ardupilot import RoverMode
+from sim.ardupilot_rover import RoverMode  # the simulator's own copy of the firmware's numbers
 from guardian.trigger import DONE
 from sim import oracle
 from sim.campaign import Campaign, set_specs

@@ -226,7 +226,7 @@ def test_a_take_over_before_the_hand_back_shows_hands_back_to_the_mode_handed_ba
     c = commander()
     c.hold_now(10.0, 0.0, "autopilot heartbeat lost for 3.0 s")
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
-    c.on_status(AutopilotStatus(RoverMode.HOLD, True), 0.2)
+    c.on_status(AutopilotStatus(RoverMode.HOLD, True, *ARDUPILOT_ROVER), 0.2)
     c.take_outgoing()
     c.apply([ResumeTask()], 11.0, 1.0)
     assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, float(RoverMode.AUTO), 0)]
@@ -242,12 +242,12 @@ def test_handing_back_the_mode_guardian_itself_holds_sends_nothing():
     # A degraded HOLD of a rover parked in HOLD, then telemetry back: a hand-back to HOLD would undo
     # the AUTO a person set meanwhile, before the heartbeats showed it.
     c = commander()
-    c.on_status(AutopilotStatus(RoverMode.HOLD, False), 0.0)
+    c.on_status(AutopilotStatus(RoverMode.HOLD, False, *ARDUPILOT_ROVER), 0.0)
     c.hold_now(10.0, 0.0, "own-state telemetry stale")
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
     c.take_outgoing()
     c.apply([ResumeTask()], 11.0, 1.0)
     assert sent(c) == []
     assert c.saved_mode is None and c.owned_mode is None
-    c.on_status(AutopilotStatus(RoverMode.AUTO, True), 2.0)  # the person's start
+    c.on_status(AutopilotStatus(RoverMode.AUTO, True, *ARDUPILOT_ROVER), 2.0)  # the person's start
     assert not c.overridden
