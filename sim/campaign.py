@@ -259,22 +259,40 @@ def run_encounter(
         if step.terminated or step.truncated:
             break
     core.end(state.t)
-    rover = state.rover
-    final = min(math.sqrt((rover.n - d.n) ** 2 + (rover.e - d.e) ** 2 + d.altitude**2) for d in state.drones)
     if trace is not None:
         trace.append(core.record(state.t, []) | {"truth": truth(state)})
-        trace.append({"kind": "outcome", "t": state.t, "outcome": state.outcome, "final_distance_m": final})
+        trace.append({"kind": "outcome", "t": state.t, "outcome": state.outcome,
+                      "final_distance_m": final_distance(state)})
+    return encounter_result(set_index, mode, configuration, state, core.trigger, escapable)
+
+
+def final_distance(state) -> float:
+    """d(t) at the end to the nearest drone, 3D (paper eq. 3)."""
+    rover = state.rover
+    return min(math.sqrt((rover.n - d.n) ** 2 + (rover.e - d.e) ** 2 + d.altitude**2) for d in state.drones)
+
+
+def encounter_result(
+    set_index: int, mode: str, configuration: str, state, trigger, escapable: bool | None, started_s: float = 0.0,
+) -> EncounterResult:
+    """The row of one ended encounter: its world's end ``state`` and the guardian's ``trigger``.
+
+    ``started_s``: when the encounter began on the trigger's clock (over the bytes, guardian's clock
+    starts at its boot, before the delivery); trigger times are reported on the encounter's clock.
+    """
+    rover = state.rover
+    triggered = trigger.triggered().items()
     return EncounterResult(
         set_index=set_index,
         mode=mode,
         configuration=configuration,
         outcome=state.outcome or "timeout",
         end_time_s=round(state.t, 6),
-        final_distance_m=final,
+        final_distance_m=final_distance(state),
         min_distance_m=state.min_distance_m,
-        triggered={str(b): t for b, t in core.trigger.triggered().items()},
+        triggered={str(b): max(0.0, t - started_s) for b, t in triggered},
         # the last change is the encounter's end (to DONE), not a decision
-        behaviour_changes=sum(1 for change in core.trigger.changes if change.current is not DONE),
+        behaviour_changes=sum(1 for change in trigger.changes if change.current is not DONE),
         parcel_released=not rover.has_parcel,
         parcel_taken=state.parcel_taken,
         escapable=escapable,

@@ -18,16 +18,14 @@ round trip (and are re-sent until confirmed) before the rover obeys.
 
 from __future__ import annotations
 
-import math
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from sim.ardupilot_rover import RoverMode  # the simulator's own copy of the firmware's numbers
-from guardian.trigger import DONE
 from sim import oracle
-from sim.campaign import Campaign, set_specs
+from sim.campaign import Campaign, encounter_result, set_specs
 from sim.faults import FaultConfig, FaultCounters
 from sim.guardian_pair import GuardianSimPair, PairError
 from sim.link import mavlink
@@ -71,30 +69,12 @@ def run_link_encounter(
         pair.step()
     start_encounter(pair)
     pair.run_encounter(limit_s=pair.now + world_config.time_limit_s + END_MARGIN_S)
-    state = pair.autopilot.world_state
-    started = pair.autopilot.encounter_start or 0.0
-    rover = state.rover
-    final = min(math.sqrt((rover.n - d.n) ** 2 + (rover.e - d.e) ** 2 + d.altitude**2) for d in state.drones)
-    trigger = pair.service.core.trigger
     if counters is not None:
         for link_faults in pair.faults.values():
             for name, value in link_faults.counters.as_dict().items():
                 setattr(counters, name, getattr(counters, name) + value)
-    return EncounterResult(
-        set_index=set_index,
-        mode=mode,
-        configuration=configuration,
-        outcome=state.outcome or "timeout",
-        end_time_s=round(state.t, 6),
-        final_distance_m=final,
-        min_distance_m=state.min_distance_m,
-        # on the encounter's clock, as the in-process campaign reports them (the guardian's starts at boot)
-        triggered={str(b): max(0.0, t - started) for b, t in trigger.triggered().items()},
-        behaviour_changes=sum(1 for change in trigger.changes if change.current is not DONE),
-        parcel_released=not rover.has_parcel,
-        parcel_taken=state.parcel_taken,
-        escapable=escapable,
-    )
+    return encounter_result(set_index, mode, configuration, pair.autopilot.world_state, pair.service.core.trigger,
+                            escapable, started_s=pair.autopilot.encounter_start or 0.0)
 
 
 def start_encounter(pair: GuardianSimPair) -> None:
