@@ -44,12 +44,42 @@ CONNECT_TIMEOUT_S = 10.0
 
 
 class ExecutorError(RuntimeError):
-    """An executor that cannot be started or reached (a bad --dask address, no scheduler answering)."""
+    """An executor that cannot be started, reached or trusted: a bad --dask address, no scheduler
+    answering, a worker that cannot import guardian or runs other code than the client."""
+
+
+class CodeMismatch(RuntimeError):
+    """Raised on a worker whose guardian and sim sources differ from the client's."""
+
+
+def code_digest() -> str:
+    """A digest of this process's guardian/ and sim/ sources, computed once per process.
+
+    A worker on another machine with another version installed would compute other encounters
+    under the same seed, and the campaign's files would silently stop being a function of it; the
+    client sends its digest with every block and a worker that differs refuses the block.
+    """
+    global _CODE_DIGEST
+    if _CODE_DIGEST is None:
+        import guardian
+        import sim
+
+        digest = hashlib.sha256()
+        for package in (guardian, sim):
+            root = Path(package.__file__).parent
+            for source in sorted(root.rglob("*.py")):
+                digest.update(f"{package.__name__}/{source.relative_to(root).as_posix()}\0".encode())
+                digest.update(source.read_bytes())
+        _CODE_DIGEST = digest.hexdigest()[:16]
+    return _CODE_DIGEST
+
+
+_CODE_DIGEST: str | None = None
 
 
 # ------------------------------------------------------------------ work on the workers
 
-_CAMPAIGNS: OrderedDict[str, Campaign] = OrderedDict()  # per worker process: payload digest -> campaign
+_CAMPAIGNS: OrderedDict[str, tuple[str, Campaign]] = OrderedDict()  # per worker: payload digest -> (code, campaign)
 _CAMPAIGNS_KEPT = 32  # a tuning study sends a new campaign per trial; old ones are dropped
 
 
@@ -57,16 +87,21 @@ def run_block(payload: bytes, block: Block) -> list[list[EncounterResult]]:
     """Every unit of a block: for each, its configurations' results (as :func:`sim.campaign.run_set`).
 
     The campaign arrives pickled with every block (a few KB), so that any worker, one started after
-    another died included, can run any block; it is unpickled once per worker.
+    another died included, can run any block; it is unpickled once per worker. With it comes the
+    client's :func:`code_digest`, which this worker's must equal.
     """
     digest = hashlib.sha256(payload).hexdigest()
-    campaign = _CAMPAIGNS.get(digest)
-    if campaign is None:
-        campaign = _CAMPAIGNS[digest] = pickle.loads(payload)
+    unpickled = _CAMPAIGNS.get(digest)
+    if unpickled is None:
+        unpickled = _CAMPAIGNS[digest] = pickle.loads(payload)
         while len(_CAMPAIGNS) > _CAMPAIGNS_KEPT:
             _CAMPAIGNS.popitem(last=False)
     else:
         _CAMPAIGNS.move_to_end(digest)
+    client_code, campaign = unpickled
+    if client_code != code_digest():
+        raise CodeMismatch(f"this worker's guardian sources (digest {code_digest()}) differ from the "
+                           f"client's ({client_code})")
     return [run_set(campaign, set_index, mode) for set_index, mode in block]
 
 
@@ -196,11 +231,12 @@ def ordered_results(
     ``progress(n)`` is called as each block finishes, with its number of encounters, whatever order
     blocks finish in.
     """
-    payload = pickle.dumps(campaign)
+    payload = pickle.dumps((code_digest(), campaign))
     todo = iter(blocks(campaign, executor.workers))
     window = executor.workers * WINDOW_PER_WORKER
     in_flight: deque = deque()  # futures, in block order
     uncounted: dict = {}  # future -> encounters, until it is seen finished
+    block_of: dict = {}  # future -> its block, to name it if it fails
     per_unit = len(campaign.configurations)
 
     def top_up() -> None:
@@ -208,6 +244,7 @@ def ordered_results(
             future = executor.submit(payload, block)
             in_flight.append(future)
             uncounted[future] = len(block) * per_unit
+            block_of[future] = block
 
     def count(future) -> None:
         encounters = uncounted.pop(future, None)
@@ -226,11 +263,38 @@ def ordered_results(
             while in_flight and in_flight[0].done():
                 head = in_flight.popleft()
                 count(head)  # it may have finished since the line above
-                yield from head.result()
+                yield from _block_result(head, block_of.pop(head))
                 top_up()
     finally:
         for future in in_flight:
             future.cancel()
+
+
+#: Failures that say the cluster, not the simulation, is wrong: a worker that cannot import
+#: guardian (not installed there), runs other sources, or that Dask gave up on after it died
+#: running the block again and again; and a scheduler that went away.
+_CLUSTER_FAILURES = ("ImportError", "ModuleNotFoundError", "CodeMismatch", "KilledWorker", "CommClosedError",
+                     "CancelledError")
+
+
+def _block_result(future, block: Block) -> list[list[EncounterResult]]:
+    """A finished block's results; a cluster failure becomes one clear ExecutorError naming the block.
+
+    Anything else raised while computing encounters is a defect in the simulation and keeps its
+    traceback.
+    """
+    try:
+        return future.result()
+    except Exception as error:
+        names = {kind.__name__ for kind in type(error).__mro__}
+        if names.isdisjoint(_CLUSTER_FAILURES):
+            raise
+        (first, mode), (last, _) = block[0], block[-1]
+        hint = ""
+        if names & {"ImportError", "ModuleNotFoundError", "CodeMismatch"}:
+            hint = " (install the client's rover-guardian on every worker: pip install the same wheel)"
+        raise ExecutorError(f"a worker failed on initial sets {first}..{last} ({mode}): "
+                            f"{type(error).__name__}: {error}{hint}") from error
 
 
 @dataclass

@@ -75,6 +75,39 @@ def unused_port():
         return probe.getsockname()[1]
 
 
+def _set_worker_code(digest):
+    import sim.executors
+
+    sim.executors._CODE_DIGEST = digest
+
+
+def test_workers_running_other_sources_refuse_the_campaign_in_one_line(tmp_path, cluster):
+    """A worker with another guardian installed would compute other encounters under the same seed."""
+    address = cluster.client.scheduler.address
+    cluster.client.run(_set_worker_code, "0" * 16)
+    try:
+        out = tmp_path / "mixed"
+        result = CliRunner().invoke(main, ["campaign", "--config", str(PAPER), "--sets", "8", "--out", str(out),
+                                           "--quiet", "--dask", address])
+    finally:
+        cluster.client.run(_set_worker_code, None)  # each worker computes its own digest again
+    assert result.exit_code != 0
+    message = result.output.strip().splitlines()[-1]
+    assert message.startswith("Error: a worker failed on initial sets 0..") and "CodeMismatch" in message
+    assert "differ from the client's" in message and "pip install the same wheel" in message
+    assert not list(out.glob("*.csv")) and not list(out.glob("*.part"))
+
+
+def test_a_failing_simulation_keeps_its_traceback(monkeypatch):
+    """Only cluster failures become one line: a defect in the encounters must stay debuggable."""
+    def broken(*args):
+        raise ZeroDivisionError("a defect")
+
+    monkeypatch.setattr("sim.executors.run_set", broken)
+    with PoolExecutor(1) as pool, pytest.raises(ZeroDivisionError, match="a defect"):
+        stream_campaign(load_campaign(PAPER, sets=2), pool, None)
+
+
 def test_a_killed_dask_worker_loses_nothing(tmp_path, cluster):
     """Last of the module: it kills one of the shared cluster's workers."""
     campaign = load_campaign(PAPER, sets=24)

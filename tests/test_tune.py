@@ -3,6 +3,7 @@
 import csv
 import json
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -119,3 +120,22 @@ def test_the_shipped_tune_file_tunes_guardians_preset_on_the_efficacy_suite():
 
 def test_dotted_keys_nest_as_toml_tables():
     assert nested({"a.b.c": 1, "a.b.d": 2, "e.f": 3}) == {"a": {"b": {"c": 1, "d": 2}}, "e": {"f": 3}}
+
+
+def test_encounters_left_undelivered_at_the_time_limit_cost_the_objective():
+    """A preset that parks the rover for good would otherwise score as one that escapes and delivers."""
+    from sim.tuning.study import CampaignsRun, Score
+
+    plan = load_tune(SHIPPED)
+    assert plan.undelivered_weight == 0.5
+    escaped = Score(escapable=1, captured=2, delivery_s=40.0, undelivered=0)
+    parked = Score(escapable=1, captured=2, delivery_s=40.0, undelivered=6)
+    assert parked.objective(plan) - escaped.objective(plan) == pytest.approx(6 * 0.5)
+    pareto = replace(plan, objective="pareto")
+    assert parked.objective(pareto) == (1 + 6 * 0.5, 40.0)
+
+    class Run:  # the two fields of a StreamedRun that scoring reads
+        campaign = plan.campaigns[0]
+        tables = {"persistent": {"preset": {"captured_escapable": 1, "captured": 2, "inconclusive": 3}}}
+
+    assert CampaignsRun([Run(), Run()], []).score("preset").undelivered == 6

@@ -86,7 +86,11 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
             raise click.ClickException(str(error)) from None
         with executor, tqdm(total=total, unit="enc", disable=quiet, file=sys.stderr, desc="encounters") as bar:
             out.mkdir(parents=True, exist_ok=True)
-            runs = [stream_campaign(plan, executor, out / name, bar.update) for plan, name in zip(plans, csv_names)]
+            try:
+                runs = [stream_campaign(plan, executor, out / name, bar.update)
+                        for plan, name in zip(plans, csv_names)]
+            except ExecutorError as error:
+                raise click.ClickException(str(error)) from None
         workers = executor.workers
         summaries = [run.summary(workers) for run in runs]
         data = summaries[0] if plain else variants_summary(

@@ -86,9 +86,15 @@ class TuneSection(Frozen):
     sets: int = Field(ge=1, le=1_000_000)
     held_out_seed: int = Field(ge=0)  # the best and the base presets are compared on it, never trained on
     held_out_sets: int = Field(ge=1, le=1_000_000)
-    objective: Objective = "weighted"  # weighted: escapable + delivery_weight * delivery; pareto: both
+    # weighted: escapable + undelivered_weight * undelivered + delivery_weight * delivery;
+    # pareto: (escapable + undelivered_weight * undelivered, delivery), two objectives.
+    objective: Objective = "weighted"
     # Weight on the median clear-path delivery time (s) of all campaigns pooled: what false alarms cost the task.
     delivery_weight: float = Field(0.05, ge=0)
+    # Weight on each encounter that ended at the time limit, neither delivered nor captured: without
+    # it a preset that parks the rover in a hideaway for good would score as well as one that escapes
+    # and delivers, since the clear-path median counts delivered encounters only.
+    undelivered_weight: float = Field(0.5, ge=0)
     sampler_seed: int | None = 0  # Optuna's TPE sampler; None: a fresh seed each run
     space: dict[str, dict[str, Any]] = Field(min_length=1)  # dotted preset key -> Dimension
 
@@ -110,6 +116,7 @@ class TunePlan:
     held_out_sets: int
     objective: Objective
     delivery_weight: float
+    undelivered_weight: float
     sampler_seed: int | None
     space: dict[str, Dimension]
 
@@ -198,7 +205,8 @@ def load_tune(path: str | Path) -> TunePlan:
         source=source, name=section.name or path.stem, base=base, base_config=base_config, campaigns=campaigns,
         campaign_files=files, configuration=section.configuration, seed=section.seed, sets=section.sets,
         held_out_seed=section.held_out_seed, held_out_sets=section.held_out_sets, objective=section.objective,
-        delivery_weight=section.delivery_weight, sampler_seed=section.sampler_seed, space=space,
+        delivery_weight=section.delivery_weight,
+        undelivered_weight=section.undelivered_weight, sampler_seed=section.sampler_seed, space=space,
     )
 
 

@@ -42,11 +42,13 @@ class Score:
     # The median end time of the clear-path deliveries (no threat within 5 m) of every campaign
     # pooled: a world where such deliveries are rare (ambush) moves it little when one appears.
     delivery_s: float
+    undelivered: int = 0  # encounters that ended at the time limit: neither delivered nor captured
 
     def objective(self, plan: TunePlan) -> float | tuple[float, float]:
+        failures = self.escapable + plan.undelivered_weight * self.undelivered
         if plan.objective == "pareto":
-            return float(self.escapable), self.delivery_s
-        return self.escapable + plan.delivery_weight * self.delivery_s
+            return float(failures), self.delivery_s
+        return failures + plan.delivery_weight * self.delivery_s
 
 
 @dataclass
@@ -57,15 +59,16 @@ class CampaignsRun:
     clear: list[EncounterResult]  # only these are kept: the pooled median needs them
 
     def score(self, configuration: str) -> Score:
-        escapable = captured = 0
+        escapable = captured = undelivered = 0
         for run in self.runs:
             for cells in run.tables.values():
                 escapable += cells[configuration]["captured_escapable"] or 0
                 captured += cells[configuration]["captured"]
+                undelivered += cells[configuration]["inconclusive"]
         median = median_clear_delivery(r for r in self.clear if r.configuration == configuration)
         # No clear delivery anywhere is the worst there is: as slow as the longest time limit.
         worst = max(run.campaign.world.time_limit_s for run in self.runs)
-        return Score(escapable, captured, worst if median is None else median)
+        return Score(escapable, captured, worst if median is None else median, undelivered)
 
 
 def run_all(campaigns: list[Campaign], executor: PoolExecutor | DaskExecutor) -> CampaignsRun:
@@ -123,7 +126,7 @@ def optimise(plan: TunePlan, study, trials: int, executor: PoolExecutor | DaskEx
         overrides = {key: suggest(trial, key, dimension) for key, dimension in plan.space.items()}
         result = run_all(plan.trial_campaigns(overrides), executor).score(plan.configuration)
         for name, value in (("escapable", result.escapable), ("captured", result.captured),
-                            ("delivery_s", result.delivery_s)):
+                            ("undelivered", result.undelivered), ("delivery_s", result.delivery_s)):
             trial.set_user_attr(name, value)
         return result.objective(plan)
 
@@ -132,8 +135,8 @@ def optimise(plan: TunePlan, study, trials: int, executor: PoolExecutor | DaskEx
             echo(f"trial {trial.number}: {trial.state.name.lower()}")
             return
         attrs = trial.user_attrs
-        echo(f"trial {trial.number}: escapable {attrs['escapable']}, captured {attrs['captured']}, clear delivery "
-             f"{attrs['delivery_s']:.1f} s -> {_values(trial.values)}")
+        echo(f"trial {trial.number}: escapable {attrs['escapable']}, captured {attrs['captured']}, undelivered "
+             f"{attrs.get('undelivered', '--')}, clear delivery {attrs['delivery_s']:.1f} s -> {_values(trial.values)}")
 
     # A suggested combination the preset refuses (e.g. an evade speed over max_speed_mps) fails
     # that trial alone; the study goes on.
@@ -144,7 +147,7 @@ def best_trial(plan: TunePlan, study):
     complete = [t for t in study.trials if t.values is not None]
     if not complete:
         raise TuneError(f"study '{plan.name}': no trial has finished")
-    if plan.objective == "pareto":  # of the Pareto front, the fewest escapable captures, then the fastest
+    if plan.objective == "pareto":  # of the Pareto front, the fewest failures, then the fastest
         return min(study.best_trials, key=lambda t: (t.values[0], t.values[1], t.number))
     return study.best_trial
 
@@ -186,8 +189,9 @@ def _values(values) -> str:
 
 
 def write_trials_csv(plan: TunePlan, study, path: Path) -> None:
-    objectives = ["objective"] if len(study.directions) == 1 else ["escapable_objective", "delivery_objective"]
-    fields = ["trial", "state", *objectives, *plan.space, "escapable", "captured", "delivery_s", "duration_s"]
+    objectives = ["objective"] if len(study.directions) == 1 else ["failures_objective", "delivery_objective"]
+    measured = ("escapable", "captured", "undelivered", "delivery_s")
+    fields = ["trial", "state", *objectives, *plan.space, *measured, "duration_s"]
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(fields)
@@ -195,7 +199,7 @@ def write_trials_csv(plan: TunePlan, study, path: Path) -> None:
             values = trial.values or [""] * len(objectives)
             duration = "" if trial.duration is None else round(trial.duration.total_seconds(), 2)
             writer.writerow([trial.number, trial.state.name, *values, *(trial.params.get(k, "") for k in plan.space),
-                             *(trial.user_attrs.get(k, "") for k in ("escapable", "captured", "delivery_s")),
+                             *(trial.user_attrs.get(k, "") for k in measured),
                              duration])
 
 
@@ -209,7 +213,8 @@ def write_history_png(plan: TunePlan, study, path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # optuna marks its matplotlib plots experimental
         if plan.objective == "pareto":
-            axes = plot_optimization_history(study, target=lambda t: t.values[0], target_name="escapable captures")
+            axes = plot_optimization_history(study, target=lambda t: t.values[0],
+                                             target_name="escapable captures + weighted undelivered")
         else:
             axes = plot_optimization_history(study)
     axes.set_title(f"guardian tune: {plan.name}")
@@ -236,23 +241,26 @@ def held_out(plan: TunePlan, trial, executor: PoolExecutor | DaskExecutor) -> di
 
 
 def _brief(cell: dict) -> dict:
-    return {key: cell[key] for key in ("captured", "captured_escapable", "goal_reached", "median_clear_delivery_s")}
+    return {key: cell[key] for key in ("captured", "captured_escapable", "goal_reached", "inconclusive",
+                                       "median_clear_delivery_s")}
 
 
 def format_held_out(report: dict) -> str:
     lines = [f"Held-out seed {report['seed']} ({report['sets']} sets per campaign, never trained on): "
              "base preset vs best trial " + str(report["trial"]),
-             f"  {'campaign':<12}{'':>6}{'captured':>10}{'escapable':>11}{'goal':>7}{'clear s':>9}"]
+             f"  {'campaign':<12}{'':>6}{'captured':>10}{'escapable':>11}{'goal':>7}{'undelivered':>13}"
+             f"{'clear s':>9}"]
     for world, by_preset in report["worlds"].items():
         for name in ("base", "best"):
             for mode, cell in by_preset[name].items():
                 clear = cell["median_clear_delivery_s"]
                 lines.append(f"  {world:<12}{name:>6}{cell['captured']:>10}{cell['captured_escapable']:>11}"
-                             f"{cell['goal_reached']:>7}{'--' if clear is None else f'{clear:.1f}':>9}")
+                             f"{cell['goal_reached']:>7}{cell['inconclusive']:>13}"
+                             f"{'--' if clear is None else f'{clear:.1f}':>9}")
     for name in ("base", "best"):
         total = report["totals"][name]
         lines.append(f"  {'all':<12}{name:>6}{total['captured']:>10}{total['escapable']:>11}{'':>7}"
-                     f"{total['delivery_s']:>9.1f}")
+                     f"{total['undelivered']:>13}{total['delivery_s']:>9.1f}")
     return "\n".join(lines)
 
 
