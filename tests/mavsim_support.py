@@ -20,6 +20,8 @@ from sim.scenarios import Scenario
 from sim.world import World
 
 GCS = (255, 190)
+ACCEPTED, DENIED, FAILED, UNSUPPORTED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
+                                          mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED)
 
 
 def scenario(**changes) -> Scenario:
@@ -131,3 +133,25 @@ def lat_lon_of(ap: RoverAutopilot, north: float, east: float) -> tuple[int, int]
 
 def distance_to(ap: RoverAutopilot, point) -> float:
     return math.hypot(ap.rover.n - point[0], ap.rover.e - point[1])
+
+
+def from_system(messages: list, sysid: int, name: str | None = None) -> list:
+    return [m for m in messages if m.get_srcSystem() == sysid and (name is None or m.get_type() == name)]
+
+
+def guided_to(gcs: Gcs, north: float, east: float, mask: int | None = None,
+              frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> list:
+    """SET_POSITION_TARGET_GLOBAL_INT to a local point (ArduPilot's position-only type mask unless given)."""
+    from guardian.mavlink import ardupilot
+
+    lat, lon = lat_lon_of(gcs.ap, north, east)
+    mask = ardupilot.POSITION_ONLY if mask is None else mask
+    return gcs.send(mavlink.MAVLink_set_position_target_global_int_message(
+        0, 1, 1, frame, mask, lat, lon, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def armed_in_guided(gcs: Gcs) -> None:
+    from guardian.mavlink.ardupilot import RoverMode
+
+    assert gcs.arm() == ACCEPTED
+    assert gcs.set_mode(RoverMode.GUIDED) == ACCEPTED

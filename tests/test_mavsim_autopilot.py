@@ -1,43 +1,23 @@
-"""The simulated ArduPilot Rover autopilot, driven through real MAVLink bytes (no sockets, no clock)."""
+"""The simulated ArduPilot Rover autopilot, driven through real MAVLink bytes (no sockets, no clock):
+its identity, streams, commands and parameters. GUIDED and AUTO are in test_mavsim_guided.py, the drones in
+test_mavsim_drones.py, signing and malformed input in test_mavsim_robustness.py."""
 
 import math
 
-import numpy as np
 import pytest
-from mavsim_support import Gcs, ack_for, autopilot, distance_to, lat_lon_of, of_type, scenario
+from mavsim_support import (ACCEPTED, DENIED, FAILED, UNSUPPORTED, Gcs, ack_for, armed_in_guided, autopilot,
+                            distance_to, from_system, guided_to, lat_lon_of, of_type)
 
-from guardian.mavlink import ardupilot
 from guardian.mavlink.ardupilot import RoverMode
 from guardian.mavlink.units import deg_from_degE7
-from sim.campaign import load_campaign, run_encounter
-from sim.config import WorldConfig
-from sim.link import mavlink, signing_key
-from sim.scenarios import WORLD_KEY, encounter_seed, generate
-from sim.world import World
+from sim.link import mavlink
 
 M = mavlink
-ACCEPTED, DENIED, FAILED, UNSUPPORTED = (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_FAILED,
-                                          M.MAV_RESULT_UNSUPPORTED)
 
 
 @pytest.fixture
 def gcs():
     return Gcs(autopilot())
-
-
-def from_system(messages, sysid, name=None):
-    return [m for m in messages if m.get_srcSystem() == sysid and (name is None or m.get_type() == name)]
-
-
-def guided_to(gcs, north, east, mask=ardupilot.POSITION_ONLY, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-    lat, lon = lat_lon_of(gcs.ap, north, east)
-    return gcs.send(M.MAVLink_set_position_target_global_int_message(
-        0, 1, 1, frame, mask, lat, lon, 0, 0, 0, 0, 0, 0, 0, 0, 0))
-
-
-def armed_in_guided(gcs):
-    assert gcs.arm() == ACCEPTED
-    assert gcs.set_mode(RoverMode.GUIDED) == ACCEPTED
 
 
 # ---------------------------------------------------------------- identity and streams
@@ -249,157 +229,6 @@ def test_do_gripper_release_drops_the_parcel_in_the_world(gcs):
     assert gcs.command(M.MAV_CMD_DO_GRIPPER, 1, 7)[0].result == FAILED
 
 
-# ---------------------------------------------------------------- GUIDED targets and type masks
-
-
-def test_position_target_ignored_outside_guided(gcs):
-    gcs.arm()
-    gcs.set_mode(RoverMode.MANUAL)
-    guided_to(gcs, 5, 5)
-    gcs.advance(3.0)
-    assert (gcs.ap.rover.n, gcs.ap.rover.e) == (0.0, 0.0) and gcs.ap.counters.ignored_not_guided == 1
-
-
-def test_position_only_mask_drives_there(gcs):
-    armed_in_guided(gcs)
-    guided_to(gcs, -4.0, 3.0, mask=0x0DF8)
-    gcs.run_until(lambda ap: distance_to(ap, (-4.0, 3.0)) < 0.25 and ap.rover.speed == 0, limit_s=60)
-
-
-def test_ignored_x_means_no_position(gcs):
-    armed_in_guided(gcs)
-    guided_to(gcs, 5, 5, mask=ardupilot.POSITION_ONLY | ardupilot.X_IGNORE)
-    gcs.advance(3.0)
-    assert gcs.ap.rover.speed == 0 and gcs.ap.counters.ignored_target == 1
-
-
-def test_ignored_z_still_drives_a_rover(gcs):
-    armed_in_guided(gcs)
-    guided_to(gcs, 5, 0, mask=ardupilot.POSITION_ONLY | ardupilot.Z_IGNORE)
-    gcs.run_until(lambda ap: ap.rover.n > 1.0)
-
-
-def test_velocity_only_drives_and_times_out(gcs):
-    armed_in_guided(gcs)
-    gcs.send(M.MAVLink_set_position_target_global_int_message(
-        0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, ardupilot.VELOCITY_ONLY, 0, 0, 0, 0.0, 3.0, 0, 0, 0, 0, 0, 0))
-    gcs.run_until(lambda ap: ap.rover.speed > 0)
-    assert gcs.ap.rover.speed == pytest.approx(0.5)  # capped at WP_SPEED, as Rover does
-    assert abs(gcs.ap.rover.heading - math.pi / 2) < 0.11  # heading east
-    gcs.advance(3.5)  # GUID_TIMEOUT without a new target
-    assert gcs.ap.rover.speed == 0
-
-
-def test_guided_reports_its_destination_in_position_target_global_int(gcs):
-    # GCS_MAVLINK_Rover::send_position_target_global_int: only while the mode has a destination.
-    armed_in_guided(gcs)
-    assert from_system(gcs.advance(1.0), 1, "POSITION_TARGET_GLOBAL_INT") == []  # GUIDED, stopped: nothing
-    lat, lon = lat_lon_of(gcs.ap, 5, 5)
-    guided_to(gcs, 5, 5)
-    feedback = from_system(gcs.advance(1.0), 1, "POSITION_TARGET_GLOBAL_INT")
-    assert len(feedback) == 2  # the extended-status stream's 2 Hz
-    assert {(m.lat_int, m.lon_int) for m in feedback} == {(lat, lon)}  # the Location as sent, to the degE7
-    assert feedback[0].type_mask == ardupilot.POSITION_ONLY | 0xF000
-    assert gcs.set_mode(RoverMode.HOLD) == ACCEPTED
-    assert from_system(gcs.advance(1.0), 1, "POSITION_TARGET_GLOBAL_INT") == []
-
-
-def test_unsupported_frame_and_bad_latitude_are_ignored(gcs):
-    armed_in_guided(gcs)
-    guided_to(gcs, 5, 5, frame=M.MAV_FRAME_LOCAL_NED)
-    gcs.send(M.MAVLink_set_position_target_global_int_message(
-        0, 1, 1, M.MAV_FRAME_GLOBAL_INT, ardupilot.POSITION_ONLY, 95 * 10**7, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
-    gcs.advance(2.0)
-    assert gcs.ap.rover.speed == 0
-    assert gcs.ap.counters.ignored_target == 1 and gcs.ap.counters.bad_fields == 1
-
-
-def test_local_ned_frames(gcs):
-    armed_in_guided(gcs)
-
-    def local(frame, x, y):
-        gcs.send(M.MAVLink_set_position_target_local_ned_message(
-            0, 1, 1, frame, ardupilot.POSITION_ONLY, x, y, 0, 0, 0, 0, 0, 0, 0, 0, 0))
-
-    local(M.MAV_FRAME_LOCAL_NED, 0.0, 3.0)  # 3 m east of home
-    assert gcs.ap._guided.target == pytest.approx((0.0, 3.0))
-    gcs.run_until(lambda ap: distance_to(ap, (0.0, 3.0)) < 0.25 and ap.rover.speed == 0, limit_s=60)
-    heading = gcs.ap.rover.heading
-    local(M.MAV_FRAME_BODY_OFFSET_NED, 2.0, 0.0)  # 2 m ahead
-    expected = (gcs.ap.rover.n + 2 * math.cos(heading), gcs.ap.rover.e + 2 * math.sin(heading))
-    assert gcs.ap._guided.target == pytest.approx(expected)
-    local(M.MAV_FRAME_LOCAL_OFFSET_NED, -1.0, 0.0)  # 1 m south of here
-    assert gcs.ap._guided.target == pytest.approx((gcs.ap.rover.n - 1.0, gcs.ap.rover.e))
-
-
-def test_guided_mission_item_current_2(gcs):
-    armed_in_guided(gcs)
-    lat, lon = lat_lon_of(gcs.ap, 2.0, 2.0)
-    replies = gcs.send(M.MAVLink_mission_item_int_message(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                                          M.MAV_CMD_NAV_WAYPOINT, 2, 0, 0, 0, 0, 0, lat, lon, 0, 0))
-    assert of_type(replies, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
-    assert gcs.ap._guided.target == pytest.approx((2.0, 2.0), abs=0.02)
-
-
-# ---------------------------------------------------------------- AUTO missions
-
-
-def test_auto_drives_uploaded_waypoints_in_order_to_the_goal(gcs):
-    ap = gcs.ap
-    def wp(seq, point):
-        return M.MAVLink_mission_item_int_message(1, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                                  M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, *lat_lon_of(ap, *point), 0, 0)
-
-    speed = M.MAVLink_mission_item_int_message(1, 1, 1, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED,
-                                               0, 1, 1, 1.0, -1, 0, 0, 0, 0, 0)
-    items = [wp(0, (2.0, 0.0)), speed, wp(2, (2.0, 2.0)), wp(3, ap.scenario.goal)]  # MAVSDK style: no home slot
-    gcs.send(M.MAVLink_mission_count_message(1, 1, len(items), 0))
-    for it in items:
-        gcs.send(it)
-    gcs.arm()
-    assert gcs.set_mode(RoverMode.AUTO) == ACCEPTED
-    seen = gcs.run_until(lambda ap: ap.outcome is not None, limit_s=60)
-    assert [m.seq for m in of_type(seen, "MISSION_ITEM_REACHED")] == [0, 2]  # the goal ends the encounter at seq 3
-    assert ap.outcome["outcome"] == "goal"
-    speeds = [math.hypot(m.vx, m.vy) for m in from_system(seen, 1, "GLOBAL_POSITION_INT")]
-    assert max(speeds) == pytest.approx(100, abs=1)  # DO_CHANGE_SPEED 1.0 m/s applied after the first leg
-    current = of_type(seen, "MISSION_CURRENT")
-    assert current[-1].total == 4 and {m.seq for m in current} >= {0, 2, 3}
-
-
-def test_autostart_replays_the_campaigns_configuration_c():
-    campaign = load_campaign("config/campaigns/paper.toml", sets=8)
-    for mode in campaign.modes:
-        world = campaign.world_for(mode)
-        for k in range(campaign.sets):
-            expected = run_encounter(campaign, k, mode, "C")
-            ap = autopilot(world, scenario=generate(campaign.seed, k, world), autostart=True)
-            ap.rng = np.random.default_rng(encounter_seed(campaign.seed, k, WORLD_KEY))
-            gcs = Gcs(ap)
-            gcs.run_until(lambda a: a.outcome is not None, limit_s=100)
-            assert (ap.outcome["outcome"], ap.outcome["t_s"]) == (expected.outcome, expected.end_time_s), (mode, k)
-            assert ap.outcome["min_distance_m"] == pytest.approx(expected.min_distance_m, abs=1e-6)
-
-
-# ---------------------------------------------------------------- the encounter's phases
-
-
-def test_encounter_starts_when_armed_in_auto_and_ends_parked(gcs):
-    ap = gcs.ap
-    armed_in_guided(gcs)
-    guided_to(gcs, 0.0, 1.0)
-    gcs.advance(5.0)
-    assert ap.phase == "pre" and ap.drone.n == 200.0  # the drone waits while the rover is driven
-    gcs.set_mode(RoverMode.AUTO)
-    gcs.advance(0.2)
-    assert ap.phase == "encounter" and ap.encounter_start == pytest.approx(gcs.now - 0.2, abs=0.11)
-    seen = gcs.run_until(lambda a: a.outcome is not None, limit_s=60)
-    assert ap.outcome["outcome"] == "goal" and ap.mode == RoverMode.HOLD
-    assert any("Encounter over: goal" in m.text for m in of_type(seen, "STATUSTEXT"))
-    later = gcs.advance(2.0)
-    drone_pos = from_system(later, 2, "GLOBAL_POSITION_INT")
-    assert drone_pos and drone_pos[-1].relative_alt == 0  # landed
-    assert from_system(later, 1, "HEARTBEAT")  # still serving
 
 
 # ---------------------------------------------------------------- parameters and MAVFTP
@@ -440,119 +269,3 @@ def test_mavftp_open_gets_file_not_found_nak(gcs):
     assert (reply.target_system, reply.target_component) == (255, 190)
     (reset,) = of_type(gcs.send(ftp(2)), "FILE_TRANSFER_PROTOCOL")  # ResetSessions
     assert bytes(reset.payload)[3] == 128  # ACK
-
-
-# ---------------------------------------------------------------- the drone and the rover's sensor
-
-
-def test_drone_is_its_own_quadrotor_system():
-    gcs = Gcs(autopilot(scenario=scenario(drone=(8.0, -6.0))))
-    seen = gcs.advance(1.0)
-    hb = from_system(seen, 2, "HEARTBEAT")[0]
-    assert hb.type == M.MAV_TYPE_QUADROTOR
-    pos = from_system(seen, 2, "GLOBAL_POSITION_INT")[-1]
-    assert gcs.ap.local(pos.lat * 1e-7, pos.lon * 1e-7) == pytest.approx((8.0, -6.0), abs=0.02)
-    assert pos.relative_alt == 1700
-    assert from_system(seen, 2, "OPEN_DRONE_ID_LOCATION") == [] and of_type(seen, "OBSTACLE_DISTANCE_3D") == []
-
-
-def test_remote_id_and_obstacle_when_switched_on():
-    gcs = Gcs(autopilot(scenario=scenario(drone=(8.0, -6.0)), remote_id=True, obstacle=True))
-    seen = gcs.advance(1.0)
-    basic = from_system(seen, 2, "OPEN_DRONE_ID_BASIC_ID")[0]
-    assert basic.ua_type == M.MAV_ODID_UA_TYPE_HELICOPTER_OR_MULTIROTOR and bytes(basic.uas_id).startswith(b"GUARDIAN")
-    loc = from_system(seen, 2, "OPEN_DRONE_ID_LOCATION")[0]
-    assert gcs.ap.local(loc.latitude * 1e-7, loc.longitude * 1e-7) == pytest.approx((8.0, -6.0), abs=0.02)
-    obstacles = of_type(seen, "OBSTACLE_DISTANCE_3D")
-    assert len(obstacles) >= 10 and all(o.get_srcComponent() == 196 and o.obstacle_id == 65535 for o in obstacles)
-    o = obstacles[-1]
-    assert (o.frame, o.x, o.y, o.z) == (M.MAV_FRAME_BODY_FRD, pytest.approx(8.0), pytest.approx(-6.0), pytest.approx(-1.7))
-
-
-def test_obstacle_readings_carry_the_worlds_sensing_noise():
-    world = WorldConfig(time_limit_s=10_000, sensing={"position_sigma_m": 0.5})
-    gcs = Gcs(autopilot(world, scenario=scenario(drone=(8.0, -6.0)), obstacle=True))
-    xs = [o.x for o in of_type(gcs.advance(20.0), "OBSTACLE_DISTANCE_3D")]
-    assert 0.3 < np.std(xs) < 0.7 and abs(np.mean(xs) - 8.0) < 0.3
-
-
-# ---------------------------------------------------------------- signing and robustness
-
-
-def test_unsigned_set_mode_refused_when_signing_is_on():
-    key = signing_key("sim-test-key")
-    ap = autopilot()
-    unsigned = Gcs(ap, key=None, ap_key=key)
-    replies = unsigned.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0))
-    assert of_type(replies, "COMMAND_ACK") == [] and ap.mode == RoverMode.HOLD
-    assert ap.counters.unsigned_rejected == 1
-    assert "unsigned" in of_type(replies, "STATUSTEXT")[0].text
-    signed = Gcs(ap, key=key, ap_key=key)
-    assert signed.set_mode(RoverMode.GUIDED) == ACCEPTED and ap.mode == RoverMode.GUIDED
-    wrong = Gcs(ap, key=signing_key("wrong"), ap_key=key, sysid=250)
-    wrong.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0))
-    assert ap.mode == RoverMode.GUIDED and ap.counters.bad_signature == 1
-
-
-def test_unsigned_set_mode_accepted_when_signing_is_off():
-    ap = autopilot()
-    assert Gcs(ap).set_mode(RoverMode.GUIDED) == ACCEPTED and ap.mode == RoverMode.GUIDED
-
-
-def test_signing_reports_are_rate_limited():
-    key = signing_key("k")
-    ap = autopilot()
-    gcs = Gcs(ap, ap_key=key)
-    texts = []
-    for _ in range(20):
-        texts += of_type(gcs.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), "STATUSTEXT")
-        gcs.advance(0.1)
-    assert ap.counters.unsigned_rejected == 20 and 2 <= len(texts) <= 3
-
-
-def test_garbage_truncated_unknown_and_bad_values_are_counted_and_survived(gcs):
-    good = gcs.frame(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
-    gcs.send_bytes(b"\x13\x37 definitely not mavlink \xff\x00")
-    gcs.send_bytes(good[:-4] + gcs.frame(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)))  # truncated, then whole
-    unknown = bytearray(gcs.frame(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)))
-    unknown[7:10] = (50123).to_bytes(3, "little")
-    gcs.send_bytes(bytes(unknown))
-    nan_reposition, _ = gcs.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, 0, float("nan"), 149.0, 0)
-    mode99, _ = gcs.command(M.MAV_CMD_DO_SET_MODE, 1, 99)
-    c = gcs.ap.counters
-    assert (nan_reposition.result, mode99.result) == (DENIED, FAILED)
-    assert c.garbage >= 1 and c.bad_frames >= 1 and c.unknown_msg_ids == 1 and c.bad_fields == 2
-    assert c.rx_messages >= 3  # the whole heartbeat after the truncated one got through
-    assert gcs.set_mode(RoverMode.GUIDED) == ACCEPTED  # and it still works
-
-
-def test_fuzzed_fields_never_crash(gcs):
-    rnd = np.random.default_rng(11)
-    specials = [float("nan"), float("inf"), -float("inf"), 0.0, -1.0, 1e30, 99.0, 4.0, 15.0, 10.0]
-    kinds = [M.MAVLink_command_long_message, M.MAVLink_command_int_message, M.MAVLink_set_position_target_global_int_message,
-             M.MAVLink_set_position_target_local_ned_message, M.MAVLink_mission_item_int_message,
-             M.MAVLink_mission_item_message, M.MAVLink_mission_count_message, M.MAVLink_param_set_message,
-             M.MAVLink_set_mode_message, M.MAVLink_request_data_stream_message, M.MAVLink_mission_request_int_message]
-    gcs.arm()
-    for i in range(600):
-        cls = kinds[i % len(kinds)]
-        args = []
-        for name, fmt in zip(cls.fieldnames, cls.fieldtypes):
-            if name.startswith("target_system"):
-                args.append(1)
-            elif name == "target_component":
-                args.append(1)
-            elif fmt in ("float", "double"):
-                args.append(float(rnd.choice(specials)) if rnd.random() < 0.7 else float(rnd.normal(0, 1e3)))
-            elif fmt == "char":
-                args.append(b"WP_SPEED")
-            else:
-                args.append(int(rnd.integers(0, 2 ** (8 if fmt.endswith("8_t") else 16))) if rnd.random() < 0.5
-                            else int(rnd.choice([0, 1, 2, 3, 4, 10, 15, 99, 176, 192, 178, 211, 300, 400])))
-        try:
-            data = gcs.frame(cls(*args))
-        except Exception:  # pymavlink cannot even pack these values: no frame to send
-            continue
-        gcs.send_bytes(data)  # whatever the autopilot does with it must not raise
-        gcs.advance(0.05)
-    assert gcs.ap.counters.rx_messages > 300

@@ -5,6 +5,8 @@ mode is its command profile's (``guardian/mavlink/profiles/``, a subclass
 filling in ``_goto``, ``_hold``, ``_set_mode``, ``mode_name``). Shared: the
 hand-back (ResumeTask) to the mode *believed* at take-over, only while guardian
 still owns the mode (a person's change is left alone and said), and DO_GRIPPER.
+What one command is (its step, record, settings, whose ACK counts) is
+``guardian/mavlink/commands.py``'s.
 
 Every COMMAND_LONG / COMMAND_INT waits for its COMMAND_ACK: resent every
 ``ack_timeout_s`` with the confirmation field counting up (the MAVLink command
@@ -36,84 +38,18 @@ from __future__ import annotations
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal
+from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.events import GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
 from guardian.mavlink.codec import AutopilotStatus
+from guardian.mavlink.commands import (ACK_NAMES, CommandingConfig, CommandRecord, ModeRequest, Step, ack_addressed_to,
+                                       command_long)
 from guardian.mavlink.units import Geodetic
 
-ACK_NAMES = {
-    mavlink.MAV_RESULT_ACCEPTED: "ACCEPTED",
-    mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "TEMPORARILY_REJECTED",
-    mavlink.MAV_RESULT_DENIED: "DENIED",
-    mavlink.MAV_RESULT_UNSUPPORTED: "UNSUPPORTED",
-    mavlink.MAV_RESULT_FAILED: "FAILED",
-    mavlink.MAV_RESULT_IN_PROGRESS: "IN_PROGRESS",
-}
 GRIPPER_RELEASE = 0  # GRIPPER_ACTIONS.GRIPPER_ACTION_RELEASE
 TARGET_MATCH_DEGE7 = 2  # an echo of the int32 degE7 sent, allowing for rounding in the autopilot (~2 cm)
-
-
-def ack_addressed_to(ack, system: int, component: int) -> bool:
-    """Whether a COMMAND_ACK is for this system and component (0: an old autopilot that leaves them unset)."""
-    target_system = getattr(ack, "target_system", 0)
-    target_component = getattr(ack, "target_component", 0)
-    return target_system in (0, system) and target_component in (0, component)
-
-
-@dataclass
-class CommandRecord:
-    """One command as the logs and the demo summary show it."""
-
-    command: str
-    sent_t: float
-    core_t: float | None
-    attempts: int = 0
-    ack: str | None = None  # ACCEPTED, DENIED, ..., TIMEOUT; None while waiting or for messages with no ACK
-    ack_t: float | None = None
-    confirmed_t: float | None = None  # a target: when the autopilot's feedback showed it
-
-
-@dataclass
-class Step:
-    """One thing to send: a COMMAND_LONG that waits for its ACK, or a message that has none."""
-
-    label: str
-    build: Callable[[int], object]  # confirmation -> message
-    command_id: int | None = None  # MAV_CMD; None: fire and forget
-    mode: int | None = None  # for DO_SET_MODE: the mode it asks for
-    speed: float | None = None  # for DO_CHANGE_SPEED: the speed it asks for
-    target: tuple[int, int] | None = None  # for a target: (lat, lon) degE7 as sent
-    urgent: bool = True  # a threat response; the hand-back is not, and waits while the mode belief is unsettled
-    held_since: float | None = None  # when it began to wait for the mode belief
-    group: int = 0  # steps queued by one intent; a failed mode change drops the rest of its group
-    record: CommandRecord | None = None
-    sent_at: float | None = None
-
-
-@dataclass
-class ModeRequest:
-    """A DO_SET_MODE under way: sent, then acknowledged or refused, until the HEARTBEATs settle it."""
-
-    step: Step
-    phase: Literal["sent", "accepted", "refused"] = "sent"
-    deadline: float | None = None  # the HEARTBEATs must show the mode (accepted) or not (refused) by then
-    unanswered: bool = False  # refused by TIMEOUT rather than by the autopilot
-
-
-@dataclass(frozen=True)
-class CommandingConfig:
-    target_system: int = 1
-    target_component: int = 1
-    ack_timeout_s: float = 0.5
-    ack_attempts: int = 4
-    on_failure: Literal["hold", "report"] = "hold"
-    target_confirm_s: float = 1.0
-    mode_evidence_s: float = 2.5
-    mode_hold_s: float = 3.0  # the hand-back waits at most this long while the mode belief is unsettled
-
 
 @dataclass
 class Commander:
@@ -498,18 +434,11 @@ class Commander:
 
     def _command(self, label: str, command: int, *params: float, mode: int | None = None,
                  speed: float | None = None) -> Step:
-        padded = (list(params) + [0.0] * 7)[:7]
-        cfg = self.config
-
-        def build(confirmation: int):
-            return mavlink.MAVLink_command_long_message(
-                cfg.target_system, cfg.target_component, command, min(confirmation, 255), *padded
-            )
-
-        return Step(label, build, command_id=command, mode=mode, speed=speed)
+        return Step(label, command_long(self.config, command, *params), command_id=command, mode=mode, speed=speed)
 
     def _gripper_release(self) -> Step:
         return self._command("DO_GRIPPER release", mavlink.MAV_CMD_DO_GRIPPER, 1.0, GRIPPER_RELEASE)
 
 
+# What a command is lives in guardian/mavlink/commands.py; re-exported for the profiles and the service.
 __all__ = ["ACK_NAMES", "CommandRecord", "Commander", "CommandingConfig", "ModeRequest", "Step", "ack_addressed_to"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.mavlink.commander import ACK_NAMES
+from guardian.mavlink.commands import ACK_NAMES
 
 SHORT_FRACTION = 0.5  # arriving at less than this share of the wanted rate: ask for it
 MIN_WINDOW_S = 1.0
