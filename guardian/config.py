@@ -379,6 +379,17 @@ class LinkConfig(Frozen):
     refusal_notice_period_s: float = Field(5.0, gt=0)  # refused packets: one STATUSTEXT per cause per period
 
 
+class Px4CommandConfig(Frozen):
+    """How guardian drives a PX4 rover's GoTo behaviours (docs/px4.md)."""
+
+    # Off: Hold + DO_REPOSITION (the rover drives in Hold and stops there by itself). On: Offboard, with a
+    # SET_POSITION_TARGET_GLOBAL_INT stream for as long as guardian owns the mode. If that stream stops for
+    # COM_OF_LOSS_T (1 s by default) PX4 leaves Offboard and takes COM_OBL_RC_ACT, so off is the default.
+    offboard: bool = False
+    # PX4 needs the stream at > 2 Hz; guardian's service polls at 10 Hz (guardian/polling.py), the fastest it can go.
+    setpoint_hz: float = Field(5.0, gt=2.0, le=10.0)
+
+
 class CommandConfig(Frozen):
     ack_timeout_s: float = Field(0.5, gt=0)  # as MAVSDK: resend every 0.5 s ...
     ack_attempts: int = Field(4, ge=1, le=20)  # ... 4 sends, then TIMEOUT
@@ -392,6 +403,7 @@ class CommandConfig(Frozen):
     # A mode change the autopilot acknowledged (or refused) is checked against its HEARTBEATs for this
     # long: acknowledged but never shown is retried, refused but shown is taken as done.
     mode_evidence_s: float = Field(2.5, gt=0)
+    px4: Px4CommandConfig = Px4CommandConfig()
 
 
 class StreamsConfig(Frozen):

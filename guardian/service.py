@@ -72,7 +72,8 @@ class GuardianService:
         commands = daemon.commands
         self.commanding_config = CommandingConfig(
             link.system_id, link.autopilot_component, commands.ack_timeout_s, commands.ack_attempts,
-            commands.on_failure, commands.target_confirm_s, commands.mode_evidence_s, beliefs.mode_confirm_s + 1.0)
+            commands.on_failure, commands.target_confirm_s, commands.mode_evidence_s, beliefs.mode_confirm_s + 1.0,
+            offboard=commands.px4.offboard, setpoint_period_s=1.0 / commands.px4.setpoint_hz)
         # The command profile fits the autopilot's first HEARTBEAT (guardian/mavlink/profiles/); until then
         # (and for an autopilot none fits) the firmware-neutral commander, which is never handed an intent.
         self.profile: CommandProfile | None = None
@@ -246,8 +247,11 @@ class GuardianService:
         if self.streams is not None:
             self.streams.stream_groups, self.streams.rates_hint = profile.stream_groups, profile.rates_hint
         link = self.config.daemon.link
-        self.parameters = ParameterCheck(profile.parameters, link.system_id, link.autopilot_component) \
-            if profile.parameters else None
+        checks = dict(profile.parameters)
+        if self.commanding_config.offboard and profile.offboard_parameters is not None:
+            checks |= profile.offboard_parameters(self.commanding_config.setpoint_period_s)
+        self.parameters = ParameterCheck(checks, link.system_id, link.autopilot_component,
+                                         bytewise=profile.param_bytewise) if checks else None
         self.records.append({"kind": "profile", "link_t": now, "t": self.decoder.autopilot_t, "name": profile.name})
 
     def _mode_settled(self, status: AutopilotStatus | None, now: float) -> None:

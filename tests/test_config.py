@@ -38,6 +38,10 @@ def write(tmp_path, text, name="bad.toml"):
         ("[daemon.streams]\nposition_hz = 0\n", "daemon.streams.position_hz", "greater than 0"),
         ("[daemon.streams]\nposition_hz = 400\n", "daemon.streams.position_hz", "less than or equal to 50"),
         ("[daemon.commands]\nadvisory = 'maybe'\n", "daemon.commands.advisory", "valid boolean"),
+        ("[daemon.commands.px4]\noffboard = 'yes please'\n", "daemon.commands.px4.offboard", "valid boolean"),
+        ("[daemon.commands.px4]\nsetpoint_hz = 2\n", "daemon.commands.px4.setpoint_hz", "greater than 2"),
+        ("[daemon.commands.px4]\nsetpoint_hz = 20\n", "daemon.commands.px4.setpoint_hz", "less than or equal to 10"),
+        ("[daemon.commands.px4]\nstream = true\n", "daemon.commands.px4.stream", "unknown key"),
     ],
 )
 def test_guardian_config_errors_name_file_key_and_reason(tmp_path, text, key, reason):

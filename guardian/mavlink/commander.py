@@ -136,6 +136,10 @@ class Commander:
     def _change_speed(self, speed: float) -> Step:
         raise NotImplementedError("no command profile")
 
+    def _released(self) -> None:
+        """Guardian no longer drives the rover in its drive mode (a hand-back, a refusal, a person's change):
+        a profile stops whatever it streams to keep that mode (PX4's Offboard setpoints)."""
+
     def _hand_back_steps(self, mode: int) -> list[Step]:
         """What hands the rover back to ``mode``, the mode taken over from."""
         return [self._set_mode(mode)]
@@ -157,6 +161,7 @@ class Commander:
     def _hand_back(self, core_t: float, now: float) -> None:
         if self.saved_mode is None:
             return
+        self._released()
         if self.overridden:
             self.notices.append("threat cleared; mode was changed by someone else, leaving it as it is")
         elif self.saved_mode == self._mode_after_queue():
@@ -212,6 +217,7 @@ class Commander:
             self.overridden = True
             self.owned_mode = None
             self.mode_request = None
+            self._released()
             self.queue.clear()
             self.target_pending = None
             self.notices.append(f"mode changed to {self.mode_name(status.mode)} by someone else; guardian stands back")
@@ -380,6 +386,7 @@ class Commander:
         if step.mode is None:
             return
         # What depended on this mode change cannot work: drop it, then fall back.
+        self._released()
         self.queue = deque(s for s in self.queue if s.group != step.group)
         self.speed_set = self.target_set = None
         self.target_pending = self.speed_after_target = None

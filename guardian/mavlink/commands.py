@@ -81,6 +81,8 @@ class CommandingConfig:
     target_confirm_s: float = 1.0
     mode_evidence_s: float = 2.5
     mode_hold_s: float = 3.0  # the hand-back waits at most this long while the mode belief is unsettled
+    offboard: bool = False  # PX4: GoTo behaviours in Offboard, with a setpoint stream (daemon.commands.px4)
+    setpoint_period_s: float = 0.2  # ... one setpoint this often while guardian owns Offboard
 
 
 def command_long(config: CommandingConfig, command: int, *params: float) -> Callable[[int], object]:

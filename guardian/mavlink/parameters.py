@@ -5,18 +5,46 @@ Some settings decide whether the rover drives where guardian sends it at all
 so once the profile is known guardian reads each with PARAM_REQUEST_READ
 (by name, param_index -1; the MAVLink parameter protocol) and judges the
 PARAM_VALUE that answers. An unanswered read is asked again every
-``retry_s``, ``attempts`` times at most. Values are read as REAL32, which is
-what the settings judged so far are; PX4 sends integer parameters bytewise
-(the int32 bits in the float field), so an integer one would need its type
-honoured here first.
+``retry_s``, ``attempts`` times at most. An integer parameter's value is read
+as its firmware encodes it: PX4 puts the integer's own bytes in the float
+field (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE; MAVLink's parameter
+protocol, "Parameter Encoding"), ArduPilot the integer cast to float.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+#: MAV_PARAM_TYPE -> the struct format of its bytes, for the integer types carried in param_value's 4 bytes.
+INTEGER_FORMATS = {mavlink.MAV_PARAM_TYPE_UINT8: "<B", mavlink.MAV_PARAM_TYPE_INT8: "<b",
+                   mavlink.MAV_PARAM_TYPE_UINT16: "<H", mavlink.MAV_PARAM_TYPE_INT16: "<h",
+                   mavlink.MAV_PARAM_TYPE_UINT32: "<I", mavlink.MAV_PARAM_TYPE_INT32: "<i"}
+
+
+def decode_param_value(value: float, param_type: int, bytewise: bool) -> float | None:
+    """A PARAM_VALUE's number; None for a type guardian does not read (64-bit and REAL64 do not fit 4 bytes)."""
+    if param_type == mavlink.MAV_PARAM_TYPE_REAL32:
+        return float(value)
+    fmt = INTEGER_FORMATS.get(param_type)
+    if fmt is None:
+        return None
+    if not bytewise:
+        return float(value)
+    raw = struct.pack("<f", value)  # the float field's 4 bytes, as sent
+    return float(struct.unpack(fmt, raw[:struct.calcsize(fmt)])[0])
+
+
+def encode_param_value(value: float, param_type: int, bytewise: bool) -> float:
+    """The float to put in PARAM_SET / PARAM_VALUE for ``value`` of ``param_type`` (the inverse of the above)."""
+    fmt = INTEGER_FORMATS.get(param_type)
+    if fmt is None or not bytewise:
+        return float(value)
+    raw = struct.pack(fmt, int(value)).ljust(4, b"\0")
+    return struct.unpack("<f", raw)[0]
 
 
 @dataclass
@@ -26,6 +54,7 @@ class ParameterCheck:
     target_component: int = 1
     retry_s: float = 1.0
     attempts: int = 3
+    bytewise: bool = False  # integer values carry their own bytes (PX4), not a cast (ArduPilot)
     values: dict[str, float] = field(default_factory=dict)
     problems: dict[str, str] = field(default_factory=dict)
     _asked: dict[str, int] = field(default_factory=dict)
@@ -50,10 +79,11 @@ class ParameterCheck:
         """A PARAM_VALUE from the autopilot; the problem it shows, the first time it is seen."""
         name = message.param_id if isinstance(message.param_id, str) else message.param_id.decode(errors="replace")
         name = name.rstrip("\x00")
-        if name not in self.checks or message.param_type != mavlink.MAV_PARAM_TYPE_REAL32:
+        value = decode_param_value(message.param_value, message.param_type, self.bytewise)
+        if name not in self.checks or value is None:
             return None
         first = name not in self.values
-        self.values[name] = float(message.param_value)
+        self.values[name] = value
         problem = self.checks[name](self.values[name])
         if problem is None:
             self.problems.pop(name, None)
@@ -62,4 +92,4 @@ class ParameterCheck:
         return problem if first else None
 
 
-__all__ = ["ParameterCheck"]
+__all__ = ["ParameterCheck", "decode_param_value", "encode_param_value"]

@@ -38,6 +38,11 @@ class CommandProfile:
     rates_hint: str = "check the autopilot's stream rates"
     #: Parameters read once the autopilot is known, and what each value means if it stops the rover driving.
     parameters: Mapping[str, Callable[[float], str | None]] = field(default_factory=dict)
+    #: Those read as well when the offboard option is on: setpoint period (s) -> the same mapping; None: no offboard.
+    offboard_parameters: Callable[[float], Mapping[str, Callable[[float], str | None]]] | None = None
+    #: Integer parameters carry their bits in PARAM_VALUE's float (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE, as
+    #: PX4), not the value cast to float (ArduPilot's C cast).
+    param_bytewise: bool = False
 
     def fits(self, autopilot: int, vehicle_type: int) -> bool:
         return autopilot == self.autopilot and vehicle_type in self.vehicle_types

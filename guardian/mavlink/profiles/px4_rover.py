@@ -28,6 +28,20 @@
 - the target is confirmed by POSITION_TARGET_GLOBAL_INT (PX4 streams the
   navigator's current setpoint) while the autopilot shows Hold, as GUIDED's is
   on ArduPilot.
+- the ``offboard`` option (``daemon.commands.px4.offboard``, off by default): GoTo
+  behaviours switch to Offboard instead and stream SET_POSITION_TARGET_GLOBAL_INT
+  (:mod:`guardian.mavlink.setpoint_stream`) for as long as guardian owns the
+  mode. The first setpoint goes out before the DO_SET_MODE, as PX4 refuses
+  Offboard without a recent one (``offboardCheck.cpp``); the stream stops on
+  thanatosis, hand-back, a refused Offboard and anyone else's mode change. If
+  it stops while PX4 is still in Offboard (guardian's process dies, the link
+  drops), PX4 leaves Offboard after COM_OF_LOSS_T and takes COM_OBL_RC_ACT.
+  A setpoint is position only with z given: PX4 reads a position only when x,
+  y and z are all set (``mavlink_receiver.cpp``,
+  ``handle_message_set_position_target_global_int``). It carries no speed: the
+  rover's Offboard position control drives at its maximum (``RoverPositionSetpoint``
+  cruising_speed defaults to it). Being streamed, a setpoint needs no echo: a
+  lost one is replaced a period later.
 - missions: PX4 numbers the mission's own items from 0 (home is not an item),
   which guardian's goal (the last waypoint) needs nothing for.
 - ``RO_SPEED_LIM`` must be positive: the rover position controller fails its
@@ -51,8 +65,9 @@ from typing import ClassVar
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.events import GoTo, Vec2
-from guardian.mavlink.commander import Commander, CommandingConfig, Step
+from guardian.mavlink.commander import Commander, CommandingConfig, CommandRecord, Step
 from guardian.mavlink.profiles import CommandProfile
+from guardian.mavlink.setpoint_stream import SetpointStream
 from guardian.mavlink.units import Geodetic, degE7_from_deg
 
 MAIN_MODE_SHIFT = 16  # px4_custom_mode: bits 0-15 reserved, 16-23 main_mode, 24-31 sub_mode
@@ -121,6 +136,41 @@ REPOSITION_CHANGE_MODE = 1
 #: COMMAND_INT x / y for "not given" (PX4 mavlink_receiver.cpp reads INT32_MAX as NaN).
 NOT_GIVEN_DEGE7 = 2**31 - 1
 NAN = float("nan")
+#: POSITION_TARGET_TYPEMASK for a position setpoint: velocity, acceleration, yaw and yaw rate ignored; x, y and z
+#: used, since PX4 takes a position only with all three (common.xml bit values; 0x0DF8).
+SETPOINT_POSITION_ONLY = (1 << 3) | (1 << 4) | (1 << 5) | (1 << 6) | (1 << 7) | (1 << 8) | (1 << 10) | (1 << 11)
+
+
+#: COM_OBL_RC_ACT: what PX4 does when the offboard signal is lost (commander_params.c, failsafe.cpp).
+OFFBOARD_LOSS_ACTIONS = {0: "Position mode", 1: "Altitude mode", 2: "Stabilized", 3: "Return mode", 4: "Land mode",
+                         5: "Hold mode", 6: "Terminate", 7: "Disarm"}
+#: The manual modes among them: they need a stick, which a rover that guardian drives usually lacks.
+NEEDS_RC = frozenset({0, 1, 2})
+
+
+def com_of_loss_t_problem(value: float, setpoint_period_s: float) -> str | None:
+    """COM_OF_LOSS_T against guardian's setpoint period: 0 never engages Offboard; under two periods, one lost
+    setpoint trips the failsafe."""
+    if value <= 0:
+        return f"COM_OF_LOSS_T is {value:g}: PX4 never takes the offboard signal as present"
+    if value < 2 * setpoint_period_s:
+        return (f"COM_OF_LOSS_T is {value:g} s, under two of guardian's setpoint periods ({setpoint_period_s:g} s):"
+                " one lost setpoint makes PX4 leave Offboard")
+    return None
+
+
+def com_obl_rc_act_problem(value: float) -> str | None:
+    action = int(value)
+    if action in NEEDS_RC:
+        return (f"COM_OBL_RC_ACT is {action} ({OFFBOARD_LOSS_ACTIONS[action]}): if guardian's Offboard setpoints stop,"
+                " PX4 falls back to a mode that needs RC; 5 (Hold) stops the rover")
+    return None
+
+
+def offboard_parameters(setpoint_period_s: float) -> dict[str, Callable[[float], str | None]]:
+    """The settings the offboard option depends on, read as well when it is on."""
+    return {"COM_OF_LOSS_T": lambda value: com_of_loss_t_problem(value, setpoint_period_s),
+            "COM_OBL_RC_ACT": com_obl_rc_act_problem}
 
 
 def ro_speed_lim_problem(value: float) -> str | None:
@@ -138,10 +188,25 @@ class Px4RoverCommander(Commander):
     DRIVE_MODE: ClassVar[int] = Px4Mode.HOLD  # a reposition drives in Hold
     FEEDBACK_HINT: ClassVar[str] = "PX4: POSITION_TARGET_GLOBAL_INT is in the onboard MAVLink mode's streams"
 
+    def __post_init__(self) -> None:
+        self.setpoints = SetpointStream(self.config.setpoint_period_s, self._setpoint)
+        if self.config.offboard:
+            self.DRIVE_MODE = Px4Mode.OFFBOARD  # the mode a drive is judged in (a refused or unapplied one is retried)
+
     def mode_name(self, mode: int | None) -> str:
         return mode_name(mode)
 
+    def poll(self, now: float) -> None:
+        super().poll(now)
+        self.outgoing.extend(self.setpoints.due(now))
+
+    def _released(self) -> None:
+        self.setpoints.stop()
+
     def _goto(self, intent: GoTo, core_t: float, now: float) -> None:
+        if self.config.offboard:
+            self._goto_offboard(intent, core_t, now)
+            return
         if self._mode_after_queue() != Px4Mode.HOLD:
             self._take_over()
             self._queue(self._set_mode(Px4Mode.HOLD), core_t, now)
@@ -155,7 +220,32 @@ class Px4RoverCommander(Commander):
             self._queue(step, core_t, now)
             self.target_set, self.speed_set = intent.target, intent.speed_mps
 
+    def _goto_offboard(self, intent: GoTo, core_t: float, now: float) -> None:
+        place = self.to_global(intent.target)
+        if place is None:
+            self.notices.append("no home position yet: cannot stream an Offboard setpoint")
+            return
+        target = degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
+        if target != self.setpoints.target:
+            # No ACK to wait for: the record says when the stream turned towards this target.
+            self.records.append(CommandRecord(f"OFFBOARD SETPOINT {intent.target[0]:.2f},{intent.target[1]:.2f}",
+                                              now, core_t))
+        # The setpoint first: PX4 refuses Offboard until one has arrived (offboardCheck.cpp).
+        self.outgoing.extend(self.setpoints.aim(target, now))
+        if self._mode_after_queue() != Px4Mode.OFFBOARD:
+            self._take_over()
+            self._queue(self._set_mode(Px4Mode.OFFBOARD), core_t, now)
+        self.target_set, self.speed_set = intent.target, intent.speed_mps
+
+    def _setpoint(self, target: tuple[int, int]):
+        cfg = self.config
+        # Altitude 0 above home: a rover drives on the ground it started from (and PX4 needs z given).
+        return mavlink.MAVLink_set_position_target_global_int_message(
+            0, cfg.target_system, cfg.target_component, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            SETPOINT_POSITION_ONLY, target[0], target[1], 0.0, 0, 0, 0, 0, 0, 0, 0, 0)
+
     def _hold(self, core_t: float | None, now: float) -> None:
+        self.setpoints.stop()  # from Offboard: the DO_SET_MODE Hold below ends it
         if self._mode_after_queue() == Px4Mode.HOLD:
             self._queue(self._stop_here(), core_t, now)  # Hold already, maybe driving to a target
         else:
@@ -163,7 +253,7 @@ class Px4RoverCommander(Commander):
         self.speed_set = self.target_set = None
 
     def _hand_back_steps(self, mode: int) -> list[Step]:
-        if mode == Px4Mode.HOLD:
+        if mode == Px4Mode.HOLD and self._mode_after_queue() == Px4Mode.HOLD:
             return [self._stop_here()]
         return [self._set_mode(mode)]
 
@@ -219,8 +309,11 @@ PROFILE = CommandProfile(
     mode_name=mode_name,
     rates_hint="check the port's MAVLink mode (MAV_n_MODE onboard) and MAV_n_RATE",
     parameters={"RO_SPEED_LIM": ro_speed_lim_problem},
+    offboard_parameters=offboard_parameters,
+    param_bytewise=True,  # PX4's integer parameters ride bytewise in param_value (AUTOPILOT_VERSION says so)
 )
 
 
-__all__ = ["PROFILE", "AutoSubMode", "MainMode", "Px4Mode", "Px4RoverCommander", "mode_name", "pack_custom_mode",
-           "ro_speed_lim_problem", "unpack_custom_mode"]
+__all__ = ["PROFILE", "AutoSubMode", "MainMode", "Px4Mode", "Px4RoverCommander", "com_obl_rc_act_problem",
+           "com_of_loss_t_problem", "mode_name", "offboard_parameters", "pack_custom_mode", "ro_speed_lim_problem",
+           "unpack_custom_mode"]
