@@ -12,6 +12,7 @@ does and maps PX4's modes onto those states:
 | Mission (4/4, or 4/0) | AUTO |
 | Return (4/5) | RTL |
 | Manual (1/0) | MANUAL |
+| Offboard (6/0) | GUIDED, to the last setpoint (sim/px4_offboard.py) |
 
 What it emulates, stated here from PX4's source (not from guardian, whose PX4
 profile it checks):
@@ -21,10 +22,18 @@ profile it checks):
   CUSTOM_MODE_ENABLED | AUTO | GUIDED | STABILIZE in the auto modes, MANUAL_INPUT
   in Manual, SAFETY_ARMED when armed (``HEARTBEAT.hpp``, ``control_mode.cpp``).
   Boots in Hold; a mission that ends drops back to Hold.
-- DO_SET_MODE: param1 bit 0 required, param2 main, param3 sub. ACCEPTED, also
-  for the mode it is in already (Hold stays Hold: a reposition target under way
-  is *not* cancelled, as on PX4); TEMPORARILY_REJECTED for a mode it cannot run
-  (Mission without a mission, an unknown main or sub mode) (``Commander.cpp``).
+- DO_SET_MODE with the custom-mode flag (param1 bit 0): param2 main, param3 sub.
+  ACCEPTED, also for the mode it is in already (Hold stays Hold: a reposition
+  target under way is *not* cancelled, as on PX4); TEMPORARILY_REJECTED for a
+  mode it cannot run (Mission without a mission, Offboard without a recent
+  setpoint, an unknown main or sub mode) (``Commander.cpp``). Without the flag
+  PX4 reads the base mode alone: AUTO_ENABLED is Mission; MANUAL_INPUT_ENABLED
+  is Position with GUIDED_ENABLED, Stabilized with STABILIZE_ENABLED, else
+  Manual; neither changes nothing and is ACCEPTED (``Commander.cpp``, "use
+  base mode"). Position and Stabilized need RC, which this rover has not:
+  TEMPORARILY_REJECTED.
+- Offboard: sim/px4_offboard.py (setpoints, COM_OF_LOSS_T, COM_OBL_RC_ACT).
+- NAV_RETURN_TO_LAUNCH: Return, driving home.
 - DO_REPOSITION: param2 must be exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
   (else UNSUPPORTED, PX4 #22100); as COMMAND_INT only an absolute global
   frame, 5 or 0 (else COMMAND_UNSUPPORTED_MAV_FRAME, PX4 #26408); switches to Hold; when armed
@@ -34,7 +43,19 @@ profile it checks):
   ``mavlink_receiver.cpp``).
 - MISSION_START: Mission, and it arms (``Commander.cpp``).
 - the mission holds only its own items, numbered from 0 (no home item).
-- parameters: PX4's names (RO_SPEED_LIM, NAV_ACC_RAD, COM_OF_LOSS_T, ...), REAL32 ones only.
+- parameters: PX4's names and types (RO_SPEED_LIM, NAV_ACC_RAD, COM_OF_LOSS_T as
+  REAL32; COM_OBL_RC_ACT, MAV_SYS_ID as INT32), integers sent bytewise: the
+  int32's own bytes in param_value (PX4's ``mavlink_parameters.cpp``).
+- AUTOPILOT_VERSION (to REQUEST_MESSAGE and REQUEST_AUTOPILOT_CAPABILITIES)
+  with the capabilities ``Mavlink::send_autopilot_capabilities`` sets
+  (``mavlink_main.cpp``): MISSION_FLOAT, MISSION_INT, PARAM_FLOAT,
+  COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP, SET_ATTITUDE_TARGET,
+  SET_POSITION_TARGET_LOCAL_NED, SET_ACTUATOR_TARGET, FLIGHT_TERMINATION,
+  MAVLINK2, MISSION_FENCE, MISSION_RALLY. PX4 does not set
+  SET_POSITION_TARGET_GLOBAL_INT although it takes the message, so neither
+  does this personality.
+- EXTENDED_SYS_STATE at 1 Hz: on the ground, no VTOL state (PX4's
+  ``EXTENDED_SYS_STATE.hpp``).
 """
 
 from __future__ import annotations
@@ -44,8 +65,10 @@ import math
 from guardian.mavlink.units import geodetic_from_ned
 from sim.ardupilot_rover import RoverMode as Engine  # the engine's internal states, not PX4's numbers
 from sim.autopilot import RoverAutopilot, _Command
+from sim.autopilot.base import _Stream
 from sim.link import Out, mavlink
 from sim.mission import MISSION, RALLY, waypoint
+from sim.px4_offboard import Px4Offboard
 
 PX4_AUTOPILOT, GROUND_ROVER = 12, 10
 MAIN_MANUAL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 1, 3, 4, 6
@@ -58,13 +81,25 @@ MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME = 9
 #: now names in its place for COMMAND_INT and which MAVSDK 4.1.0's goto_location sends (seen in a run).
 ABSOLUTE_GLOBAL_FRAMES = (0, 5)
 AUTO_FLAGS = 4 | 8 | 16  # MAV_MODE_FLAG_AUTO_ENABLED | GUIDED_ENABLED | STABILIZE_ENABLED
+# MAV_MODE_FLAG bits DO_SET_MODE's base mode is read by without the custom-mode flag.
+MANUAL_INPUT, STABILIZE, GUIDED, AUTO = 64, 16, 8, 4
+#: Mavlink::send_autopilot_capabilities (mavlink_main.cpp), flag by flag (MAV_PROTOCOL_CAPABILITY, common.xml).
+PX4_CAPABILITIES = 0
+for _flag in ("MISSION_FLOAT", "MISSION_INT", "PARAM_FLOAT", "COMMAND_INT", "PARAM_ENCODE_BYTEWISE", "FTP",
+              "SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED",
+              "RESERVED3",  # SET_ACTUATOR_TARGET, which PX4 still sets; common.xml has since reserved the bit
+              "FLIGHT_TERMINATION", "MAVLINK2", "MISSION_FENCE", "MISSION_RALLY"):
+    PX4_CAPABILITIES |= getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{_flag}")
+#: PX4 v1.16.0, an official release (flight_sw_version: major, minor, patch, FIRMWARE_VERSION_TYPE_OFFICIAL 255).
+PX4_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | 255
+INT32 = 6  # MAV_PARAM_TYPE_INT32
 
 
 def custom_mode(main: int, sub: int = 0) -> int:
     return (main << 16) | (sub << 24)
 
 
-class Px4RoverAutopilot(RoverAutopilot):
+class Px4RoverAutopilot(Px4Offboard, RoverAutopilot):
     """System 1 as a PX4 rover, the drones beside it as on the ArduPilot personality."""
 
     def __init__(self, *args, **kwargs):
@@ -76,11 +111,19 @@ class Px4RoverAutopilot(RoverAutopilot):
             "MPC_XY_CRUISE": rover.cruise_speed_mps,
             "MIS_TAKEOFF_ALT": 2.5,
             "RTL_RETURN_ALT": 30.0,
-            "COM_OF_LOSS_T": 1.0,
-        }  # REAL32 parameters only: PX4's integer ones (MAV_SYS_ID, NAV_RCL_ACT, ...) are sent bytewise, not emulated
+            "COM_OF_LOSS_T": 1.0,  # commander_params.c defaults
+            "COM_OBL_RC_ACT": 0,
+            "MAV_SYS_ID": self.sysid,
+        }
+        self._param_types = {"COM_OBL_RC_ACT": INT32, "MAV_SYS_ID": INT32}
+        self._param_bytewise = True
         self._param_limits = {"RO_SPEED_LIM": (-1.0, 100.0), "NAV_ACC_RAD": (0.05, 200.0),
-                              "COM_OF_LOSS_T": (0.0, 60.0)}
-        self._read_only = set()
+                              "COM_OF_LOSS_T": (0.0, 60.0), "COM_OBL_RC_ACT": (0, 7)}
+        self._read_only = {"MAV_SYS_ID"}  # takes effect only after a reboot, which the simulator never does
+        self._builders[mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE] = self._extended_sys_state
+        interval = 1.0 if self.options.default_streams else 0.0
+        self._streams[(self.sysid, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE)] = _Stream(
+            interval, 0.0, self._extended_sys_state, (self.sysid, self.compid), 1.0)
 
     def waypoint_radius(self) -> float:
         return self.params["NAV_ACC_RAD"]
@@ -89,6 +132,8 @@ class Px4RoverAutopilot(RoverAutopilot):
 
     def px4_mode(self) -> tuple[int, int]:
         """The PX4 (main, sub) mode the engine state shows as."""
+        if self.offboard:
+            return MAIN_OFFBOARD, 0
         if self.mode == Engine.AUTO:
             return MAIN_AUTO, SUB_MISSION
         if self.mode == Engine.RTL:
@@ -105,6 +150,22 @@ class Px4RoverAutopilot(RoverAutopilot):
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
         return mavlink.MAVLink_heartbeat_message(GROUND_ROVER, PX4_AUTOPILOT, base, custom_mode(main, sub), status, 3)
+
+    def _autopilot_version(self):
+        return mavlink.MAVLink_autopilot_version_message(
+            PX4_CAPABILITIES, PX4_VERSION, PX4_VERSION, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5058345349, [0] * 18)
+
+    def _extended_sys_state(self):
+        return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED,
+                                                          mavlink.MAV_LANDED_STATE_ON_GROUND)
+
+    def _set_mode(self, mode: int) -> tuple[bool, list[Out]]:
+        self.offboard = False  # every engine state change leaves Offboard; entering it sets this after
+        return super()._set_mode(mode)
+
+    def _step(self, out: list[Out]) -> None:
+        super()._step(out)
+        out.extend(self._check_offboard_signal())
 
     def default_speed(self, rtl: bool = False) -> float:
         """The world's cruise speed (as if the mission set it with a DO_CHANGE_SPEED item), clamped to RO_SPEED_LIM.
@@ -154,8 +215,10 @@ class Px4RoverAutopilot(RoverAutopilot):
             self.counters.bad_fields += 1
             return mavlink.MAV_RESULT_DENIED, []
         if not int(base_mode) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []  # base-mode decoding is not emulated
+            return self._px4_base_mode(int(base_mode))
         main, sub = int(main), int(sub)
+        if main == MAIN_OFFBOARD:
+            return self._enter_offboard()
         if (main, sub) == (MAIN_AUTO, SUB_LOITER):
             if self.px4_mode() == (MAIN_AUTO, SUB_LOITER):
                 return mavlink.MAV_RESULT_ACCEPTED, []  # Hold already: a reposition under way goes on
@@ -170,6 +233,16 @@ class Px4RoverAutopilot(RoverAutopilot):
         if main == MAIN_MANUAL:
             return self._engine(Engine.MANUAL)
         return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []  # a mode this personality does not run
+
+    def _px4_base_mode(self, base_mode: int) -> tuple[int, list[Out]]:
+        """DO_SET_MODE without the custom-mode flag: the mode PX4 reads from the base mode's flags."""
+        if base_mode & AUTO:
+            return self._px4_set_mode(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAIN_AUTO, SUB_MISSION)
+        if base_mode & MANUAL_INPUT:
+            if base_mode & (GUIDED | STABILIZE):
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, []  # Position / Stabilized: no RC here
+            return self._engine(Engine.MANUAL)
+        return mavlink.MAV_RESULT_ACCEPTED, []  # no mode named: nothing changes
 
     def _engine(self, state: int) -> tuple[int, list[Out]]:
         ok, out = self._set_mode(state)

@@ -60,7 +60,8 @@ def test_do_set_mode_takes_main_and_sub_mode_and_rejects_temporarily(gcs):
     assert px4_mode(gcs, 4, 4) == mavlink.MAV_RESULT_ACCEPTED and heartbeat(gcs).custom_mode == MISSION
     assert px4_mode(gcs, 4, 5) == mavlink.MAV_RESULT_ACCEPTED and heartbeat(gcs).custom_mode == RTL
     assert px4_mode(gcs, 4, 1) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # AUTO READY: never runnable
-    assert px4_mode(gcs, 4, 3, base=0) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no custom-mode flag
+    # No custom-mode flag: PX4 reads the base mode alone, and base mode 0 names no mode (main/sub are not read).
+    assert px4_mode(gcs, 4, 3, base=0) == mavlink.MAV_RESULT_ACCEPTED and heartbeat(gcs).custom_mode == RTL
     assert px4_mode(gcs, 4, 3) == mavlink.MAV_RESULT_ACCEPTED and heartbeat(gcs).custom_mode == HOLD
 
 

@@ -221,16 +221,22 @@ class CommandHandling:
             return []
         position = None
         if kind == "position":
-            lat, lon = deg_from_degE7(msg.lat_int), deg_from_degE7(msg.lon_int)
-            if not valid_lat_lon(lat, lon):
-                self.counters.bad_fields += 1
+            position = self._global_target_point(msg)
+            if position is None:
                 return []
-            position = self.local(lat, lon)
         if not (math.isfinite(msg.vx) and math.isfinite(msg.vy)):
             self.counters.bad_fields += 1
             return []
         self._guided_target(kind, position, msg.vx, msg.vy, (msg.lat_int, msg.lon_int))
         return []
+
+    def _global_target_point(self, msg) -> tuple[float, float] | None:
+        """The local point a SET_POSITION_TARGET_GLOBAL_INT names; None for a bad latitude or longitude (counted)."""
+        lat, lon = deg_from_degE7(msg.lat_int), deg_from_degE7(msg.lon_int)
+        if not valid_lat_lon(lat, lon):
+            self.counters.bad_fields += 1
+            return None
+        return self.local(lat, lon)
 
     def _on_position_target_local(self, msg, channel) -> list[Out]:
         kind = self._target_kind(msg, _LOCAL_FRAMES)
