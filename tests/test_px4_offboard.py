@@ -196,13 +196,19 @@ def test_with_offboard_on_check_reads_com_of_loss_t_and_com_obl_rc_act_bytewise(
     assert sorted(asked) == ["COM_OBL_RC_ACT", "COM_OF_LOSS_T", "RO_SPEED_LIM"]
     pilot.send(param_value("RO_SPEED_LIM", 2.0, mavlink.MAV_PARAM_TYPE_REAL32))
     pilot.send(param_value("COM_OF_LOSS_T", 1.0, mavlink.MAV_PARAM_TYPE_REAL32))  # PX4's default
-    said = pilot.send(param_value("COM_OBL_RC_ACT", 0, mavlink.MAV_PARAM_TYPE_INT32))  # PX4's default: Position
+    said = pilot.send(param_value("COM_OBL_RC_ACT", 3, mavlink.MAV_PARAM_TYPE_INT32))  # Return, sent bytewise
     assert any(m.get_type() == "STATUSTEXT" and "COM_OBL_RC_ACT" in m.text for m in said)
     report = readiness(pilot.service, 2.0)
-    assert report["settings"] == {"RO_SPEED_LIM": 2.0, "COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 0.0}
+    assert report["settings"] == {"RO_SPEED_LIM": 2.0, "COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 3.0}
     assert [p for p in report["problems"] if "COM_" in p] == [
-        "COM_OBL_RC_ACT is 0 (Position mode): if guardian's Offboard setpoints stop, PX4 falls back to a mode that"
-        " needs RC; 5 (Hold) stops the rover"]
+        "COM_OBL_RC_ACT is 3 (Return mode): if guardian's Offboard setpoints stop, PX4 drives the rover home by"
+        " itself, threat or not; 5 (Hold) stops it"]
+
+
+def test_the_offboard_loss_actions_that_stop_the_rover_are_no_problem():
+    from guardian.mavlink.profiles.px4_rover import com_obl_rc_act_problem
+
+    assert [a for a in range(8) if com_obl_rc_act_problem(float(a)) is not None] == [3]
 
 
 def test_a_com_of_loss_t_shorter_than_two_setpoints_is_a_problem():

@@ -144,8 +144,7 @@ SETPOINT_POSITION_ONLY = (1 << 3) | (1 << 4) | (1 << 5) | (1 << 6) | (1 << 7) | 
 #: COM_OBL_RC_ACT: what PX4 does when the offboard signal is lost (commander_params.c, failsafe.cpp).
 OFFBOARD_LOSS_ACTIONS = {0: "Position mode", 1: "Altitude mode", 2: "Stabilized", 3: "Return mode", 4: "Land mode",
                          5: "Hold mode", 6: "Terminate", 7: "Disarm"}
-#: The manual modes among them: they need a stick, which a rover that guardian drives usually lacks.
-NEEDS_RC = frozenset({0, 1, 2})
+OFFBOARD_LOSS_RETURN = 3
 
 
 def com_of_loss_t_problem(value: float, setpoint_period_s: float) -> str | None:
@@ -160,10 +159,13 @@ def com_of_loss_t_problem(value: float, setpoint_period_s: float) -> str | None:
 
 
 def com_obl_rc_act_problem(value: float) -> str | None:
+    """Return (3) is the one offboard-loss action that drives: home, by its own path, whatever the threat. The
+    manual ones (0-2, the default 0) need RC; without it PX4's failsafe framework falls through them to Hold
+    (``failsafe/framework.cpp``), which, like Land, Hold, Terminate and Disarm, stops the rover."""
     action = int(value)
-    if action in NEEDS_RC:
-        return (f"COM_OBL_RC_ACT is {action} ({OFFBOARD_LOSS_ACTIONS[action]}): if guardian's Offboard setpoints stop,"
-                " PX4 falls back to a mode that needs RC; 5 (Hold) stops the rover")
+    if action == OFFBOARD_LOSS_RETURN:
+        return ("COM_OBL_RC_ACT is 3 (Return mode): if guardian's Offboard setpoints stop, PX4 drives the rover"
+                " home by itself, threat or not; 5 (Hold) stops it")
     return None
 
 
