@@ -98,7 +98,7 @@ def test_a_new_target_turns_the_stream_at_once_and_speed_is_not_a_new_setpoint()
     assert (sp.lat_int, sp.lon_int) == (degE7_from_deg(target.lat_deg), degE7_from_deg(target.lon_deg))
     c.apply([GoTo((-2.0, 6.0), 2.5, Behaviour.PROTEAN)], 10.6, 0.14)
     assert c.take_outgoing() == []  # in Offboard already, same target: no mode change, nothing extra
-    assert [r.command for r in c.records].count("OFFBOARD SETPOINT -2.00,6.00") == 1
+    assert [r.command for r in c.records].count("SET_POSITION_TARGET stream -2.00,6.00") == 1
 
 
 def test_the_stream_stops_on_hand_back_and_mission_resumes_by_do_set_mode():

@@ -230,8 +230,8 @@ class Px4RoverCommander(Commander):
         target = degE7_from_deg(place.lat_deg), degE7_from_deg(place.lon_deg)
         if target != self.setpoints.target:
             # No ACK to wait for: the record says when the stream turned towards this target.
-            self.records.append(CommandRecord(f"OFFBOARD SETPOINT {intent.target[0]:.2f},{intent.target[1]:.2f}",
-                                              now, core_t))
+            label = f"SET_POSITION_TARGET stream {intent.target[0]:.2f},{intent.target[1]:.2f}"
+            self.records.append(CommandRecord(label, now, core_t))
         # The setpoint first: PX4 refuses Offboard until one has arrived (offboardCheck.cpp).
         self.outgoing.extend(self.setpoints.aim(target, now))
         if self._mode_after_queue() != Px4Mode.OFFBOARD:
