@@ -141,9 +141,8 @@ NAN = float("nan")
 SETPOINT_POSITION_ONLY = (1 << 3) | (1 << 4) | (1 << 5) | (1 << 6) | (1 << 7) | (1 << 8) | (1 << 10) | (1 << 11)
 
 
-#: COM_OBL_RC_ACT: what PX4 does when the offboard signal is lost (commander_params.c, failsafe.cpp).
-OFFBOARD_LOSS_ACTIONS = {0: "Position mode", 1: "Altitude mode", 2: "Stabilized", 3: "Return mode", 4: "Land mode",
-                         5: "Hold mode", 6: "Terminate", 7: "Disarm"}
+#: COM_OBL_RC_ACT, what PX4 does when the offboard signal is lost (commander_params.c): 0 Position, 1 Altitude,
+#: 2 Stabilized, 3 Return, 4 Land, 5 Hold, 6 Terminate, 7 Disarm.
 OFFBOARD_LOSS_RETURN = 3
 
 
