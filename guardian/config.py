@@ -68,6 +68,9 @@ class ApproachSpeedConfig(SlopeFactorConfig):
     # "receding": v = (d(t2) - d(t1)) / period as the paper prints it (positive while the threat draws away);
     # "closing": v = (d(t1) - d(t2)) / period, positive while it draws near.
     speed_sign: Literal["receding", "closing"] = "receding"
+    # What the distance change is divided by to make v; None: period_s, the samples' true spacing. The authors'
+    # code divided by 2 s (the printed eq. 9) whatever the spacing its loop sampled at (config/paper-2017.toml).
+    speed_divisor_s: float | None = Field(None, gt=0)
 
 
 class BatteryFactorConfig(Frozen):

@@ -69,14 +69,24 @@ def test_the_distance_window_opens_two_zeros_before_the_first_reading(calibrated
     assert calibrated[4.0]["factors"]["distance"] == pytest.approx(25 / 14 * (s[3.0] + 2 * s[4.0]) / 10)
 
 
-def test_the_closing_speed_jump_opens_its_window_and_counts_eight_seconds_later(calibrated):
-    d = {t: calibrated[t]["distance"] for t in (2.0, 4.0, 6.0, 8.0, 10.0)}
-    speeds = [-d[2.0] / 2] + [(d[t - 2] - d[t]) / 2 for t in (4.0, 6.0, 8.0, 10.0)]
+def test_the_closing_speed_jump_opens_its_window_sampled_every_2_4_s_and_counts_9_6_seconds_later(calibrated):
+    samples = [LAUNCH_S + 2.4 * k for k in range(5)]  # 2.0, 4.4, 6.8, 9.2, 11.6
+    d = {t: calibrated[round(t, 1)]["distance"] for t in samples}
+    speeds = [-d[LAUNCH_S] / 2] + [(d[a] - d[b]) / 2 for a, b in zip(samples, samples[1:])]  # v / 2 s
     slope = sum((k - 2) * v for k, v in enumerate(speeds)) / 10  # per sample, t = 1..5
-    assert all(r["factors"]["approach_speed"] == 0.0 for t, r in calibrated.items() if LAUNCH_S <= t < 10.0)
-    assert calibrated[10.0]["factors"]["approach_speed"] == pytest.approx(25 * 0.25 * slope)
-    # That is 0.625 d0 + 1.25 times the mean closing speed after the jump, as the preset's comment puts it.
-    assert 25 * 0.25 * slope == pytest.approx(0.625 * d[2.0] + 1.25 * np.mean(speeds[1:]), rel=0.05)
+    assert all(r["factors"]["approach_speed"] == 0.0 for t, r in calibrated.items() if LAUNCH_S <= t < 11.6)
+    assert calibrated[11.6]["factors"]["approach_speed"] == pytest.approx(25 * 0.25 * slope)
+    # That is 0.625 d0 + 1.25 times the mean closing speed after the jump, as the preset's comment puts it:
+    # the 2 s divisor keeps the jump at full size although the samples are 2.4 s apart.
+    assert 25 * 0.25 * slope == pytest.approx(0.625 * d[LAUNCH_S] + 1.25 * np.mean(speeds[1:]), rel=0.05)
+
+
+def test_the_closing_speed_jump_holds_until_the_next_block_at_23_6_seconds():
+    later = encounter(CALIBRATED, load_world(CALIBRATED).config, seconds=24.0)
+    jump = later[11.6]["factors"]["approach_speed"]
+    assert jump > 5 and all(later[round(t, 1)]["factors"]["approach_speed"] == jump
+                            for t in np.arange(11.6, 23.5, 0.1))  # held 12 s: the logs' drop at printed 24 s
+    assert later[23.6]["factors"]["approach_speed"] < 1.0  # replaced by a block of nearly steady speeds
 
 
 def test_the_uncalibrated_windows_take_every_jump_at_the_first_reading():

@@ -130,6 +130,41 @@ def test_a_closing_speed_jump_that_opens_the_window_scores_like_the_authors_logs
     assert receding.window.slope == pytest.approx(-1.6) and receding.score() == 0.0  # the printed sign: none
 
 
+def test_speed_sampled_every_2_4_s_but_divided_by_2_s_holds_the_jump_12_s_at_full_size():
+    # The drone first read at t = 2 s, 15 m away, closing at 0.5 m/s; a reading every 0.1 s. The jump's
+    # window [-d0 / divisor, v, v, v, v] scores 0.625 d0 * (2 / divisor) + 1.25 v * (2 / divisor) from its
+    # fifth sample (t = 2 + 4 period) until the next block, of steady speeds, replaces it (t = 2 + 9 period).
+    config = dict(startup_jump=True, startup_zeros=0, time_axis="sample_index", window="block",
+                  speed_sign="closing")
+    factors = {
+        "2 s": ApproachSpeedFactor(ApproachSpeedConfig(**config)),
+        "2.4 s, v / 2 s": ApproachSpeedFactor(ApproachSpeedConfig(**config, period_s=2.4, speed_divisor_s=2.0)),
+        "2.4 s, v / 2.4 s": ApproachSpeedFactor(ApproachSpeedConfig(**config, period_s=2.4)),
+    }
+    scored: dict[str, list[tuple[float, float]]] = {name: [] for name in factors}
+    for k in range(20, 300):
+        t = k / 10
+        for name, factor in factors.items():
+            factor.observe(t, 15.0 - 0.5 * (t - 2.0))
+            if factor.score() > 1e-9:  # a steady speed's slope is 0 up to rounding
+                scored[name].append((t, factor.weight * factor.score()))
+    spans = {name: (rows[0][0], rows[-1][0]) for name, rows in scored.items()}
+    assert spans == {"2 s": (10.0, 19.9), "2.4 s, v / 2 s": (11.6, 23.5), "2.4 s, v / 2.4 s": (11.6, 23.5)}
+    # Same 2 s divisor: the jump at full size, v = 1.2 m per sample / 2 s = 0.6 m/s.
+    def values(name: str) -> tuple[float, float]:
+        return min(v for _, v in scored[name]), max(v for _, v in scored[name])
+
+    assert values("2.4 s, v / 2 s") == pytest.approx((0.625 * 15 + 1.25 * 0.6,) * 2)
+    assert values("2 s") == pytest.approx((0.625 * 15 + 1.25 * 0.5,) * 2)
+    # Divided by the true spacing, the jump shrinks by 2 / 2.4.
+    assert values("2.4 s, v / 2.4 s") == pytest.approx(((0.625 * 15 + 1.25 * 0.6) * 2 / 2.4,) * 2)
+
+
+def test_speed_divisor_must_be_positive():
+    with pytest.raises(ValueError, match="speed_divisor_s"):
+        ApproachSpeedConfig(speed_divisor_s=0.0)
+
+
 def test_startup_zeros_must_leave_the_first_reading_a_slot():
     with pytest.raises(ValueError, match="startup_zeros"):
         SlopeFactorConfig(startup_zeros=5)

@@ -62,15 +62,16 @@ class SlopeFactor:
 class ApproachSpeedFactor:
     """r_v = beta_v * max(0, slope of v), v(t) = (d(t2) - d(t1)) / period (eq. 9-10).
 
-    ``speed_sign = "closing"`` takes v = (d(t1) - d(t2)) / period instead. With
+    ``speed_sign = "closing"`` takes v = (d(t1) - d(t2)) / period instead, and ``speed_divisor_s``
+    divides by that instead of the period (the samples stay ``period_s`` apart). With
     ``startup_jump`` the factor behaves as the authors' code did: the distance
     read 0 until the first real reading, so the first v sample is the jump
     +-d0 / period, preceded in its window by ``startup_zeros`` zero speeds
     (default all but one slot, so the jump closes the window).
     """
 
-    __slots__ = ("name", "weight", "beta", "window", "period_s", "previous_m", "startup_jump", "startup_zeros",
-                 "closing")
+    __slots__ = ("name", "weight", "beta", "window", "period_s", "divisor_s", "previous_m", "startup_jump",
+                 "startup_zeros", "closing")
 
     def __init__(self, config: ApproachSpeedConfig):
         self.name = "approach_speed"
@@ -78,6 +79,7 @@ class ApproachSpeedFactor:
         self.beta = config.beta
         self.window = SlopeWindow(config)
         self.period_s = config.period_s
+        self.divisor_s = config.period_s if config.speed_divisor_s is None else config.speed_divisor_s
         self.previous_m: float | None = None
         self.startup_jump = config.startup_jump
         self.startup_zeros = config.startup_zeros
@@ -92,9 +94,9 @@ class ApproachSpeedFactor:
         if self.previous_m is None:
             self.window.next_due = t + self.period_s  # one distance gives no speed yet
         elif self.closing:
-            self.window.add(t, (self.previous_m - distance_m) / self.period_s)
+            self.window.add(t, (self.previous_m - distance_m) / self.divisor_s)
         else:
-            self.window.add(t, (distance_m - self.previous_m) / self.period_s)
+            self.window.add(t, (distance_m - self.previous_m) / self.divisor_s)
         self.previous_m = distance_m
         return True
 
