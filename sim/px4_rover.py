@@ -168,14 +168,20 @@ class Px4RoverAutopilot(Px4Offboard, RoverAutopilot):
         out.extend(self._check_offboard_signal())
 
     def default_speed(self, rtl: bool = False) -> float:
-        """The world's cruise speed (as if the mission set it with a DO_CHANGE_SPEED item), clamped to RO_SPEED_LIM.
+        """The mission's speed: the world's cruise speed (as if the delivery mission set it with a
+        DO_CHANGE_SPEED item), clamped to RO_SPEED_LIM; Return's: RO_SPEED_LIM itself.
 
-        A non-positive RO_SPEED_LIM stops the auto modes driving, as PX4's rover position control does."""
+        PX4's navigator gives a rover no cruising speed of its own outside a mission's speed item
+        (``Navigator::get_cruising_speed`` is -1), and the rover's auto mode then drives at
+        RO_SPEED_LIM (``DifferentialAutoMode.cpp``). A non-positive RO_SPEED_LIM stops the auto
+        modes driving, as PX4's rover position control does."""
         cruise = self.config.rover.cruise_speed_mps
         limit = self.params.get("RO_SPEED_LIM")
         if limit is None:  # the engine's own set-up, before this personality's parameters exist
             return cruise
-        return min(cruise, limit) if limit > 0 else 0.0
+        if limit <= 0:
+            return 0.0
+        return limit if rtl else min(cruise, limit)
 
     def _preload_missions(self) -> None:
         """PX4's layout: the mission's own items from 0 (home is not an item), the hideaway as a rally point."""
@@ -266,7 +272,9 @@ class Px4RoverAutopilot(Px4Offboard, RoverAutopilot):
         if self.mode != Engine.GUIDED:
             _, out = self._set_mode(Engine.GUIDED)
         limit = max(0.0, self.params["RO_SPEED_LIM"])  # the rover clamps every speed to [0, RO_SPEED_LIM]
-        self.speed = min(speed, limit) if math.isfinite(speed) and speed > 0 else self.default_speed()
+        # No speed (MAVSDK's goto_location leaves param1 unset): the navigator's cruising speed is -1
+        # for a rover, so it drives at RO_SPEED_LIM (navigator_main.cpp, DO_REPOSITION).
+        self.speed = min(speed, limit) if math.isfinite(speed) and speed > 0 else limit
         lat, lon = cmd.x / 1e7, cmd.y / 1e7
         self._guided_wp(self.local(lat, lon), (int(cmd.x), int(cmd.y)) if cmd.is_int else None)
         return mavlink.MAV_RESULT_ACCEPTED, out

@@ -106,6 +106,20 @@ def test_a_reposition_is_clamped_to_ro_speed_lim(gcs):
     assert gcs.ap.rover.speed <= 0.5 + 1e-6
 
 
+def test_a_reposition_without_a_speed_and_return_drive_at_ro_speed_lim(gcs):
+    """MAVSDK's goto_location leaves param1 unset; PX4 gives a rover no cruising speed of its own."""
+    gcs.arm()
+    limit = gcs.ap.params["RO_SPEED_LIM"]
+    assert limit > gcs.ap.config.rover.cruise_speed_mps  # else the two speeds could not be told apart
+    reposition(gcs, 30.0, 0.0, speed=NAN)
+    gcs.advance(4.0)
+    assert gcs.ap.rover.speed == pytest.approx(limit)
+    ack, _ = gcs.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.advance(4.0)
+    assert gcs.ap.rover.speed == pytest.approx(limit)
+
+
 def px4_encounter(configuration, mode, set_index):
     pair = GuardianSimPair.for_set(CAMPAIGN.guardian_for(configuration), CAMPAIGN.world_for(mode), set_index,
                                    firmware="px4")
