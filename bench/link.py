@@ -1,6 +1,6 @@
 """Campaigns through the real bytes on a clean and on a faulty link: captures and goals. Last line: JSON.
 
-    python bench/link.py [--sets 30] [--workers 2]        (--sets 150 for the paper's count)
+    python bench/link.py [--sets 30] [--workers 2] [--conditions clean,loss20]   (--sets 150: the paper's count)
 
 Every encounter is GuardianService against the simulator's autopilot in
 memory (sim/link_campaign.py, what `guardian campaign --link` runs), on two
@@ -40,14 +40,15 @@ WORLDS = {
     "paper": ("config/campaigns/paper.toml", ("A", "B", "C")),
     "fast": ("config/campaigns/efficacy/fast.toml", ("C", "preset")),
 }
+#: name for --conditions: (label in the table and the JSON, faults)
 CONDITIONS = {
-    "clean": FaultConfig(),
-    "loss 10%": FaultConfig(loss=0.10),
-    "loss 20%": FaultConfig(loss=0.20),
-    "loss 30%": FaultConfig(loss=0.30),
-    "latency 200 ms +-100": FaultConfig(latency_s=0.2, jitter_s=0.1),
-    "dup 5% + reorder 5%": FaultConfig(duplicate=0.05, reorder=0.05),
-    "corrupt 1%": FaultConfig(corrupt=0.01),
+    "clean": ("clean", FaultConfig()),
+    "loss10": ("loss 10%", FaultConfig(loss=0.10)),
+    "loss20": ("loss 20%", FaultConfig(loss=0.20)),
+    "loss30": ("loss 30%", FaultConfig(loss=0.30)),
+    "jitter": ("latency 200 ms +-100", FaultConfig(latency_s=0.2, jitter_s=0.1)),
+    "dupreorder": ("dup 5% + reorder 5%", FaultConfig(duplicate=0.05, reorder=0.05)),
+    "corrupt1": ("corrupt 1%", FaultConfig(corrupt=0.01)),
 }
 PER = 150  # the paper's sets per cell: differences are scaled to it
 
@@ -73,13 +74,26 @@ def explain(in_process, over_bytes) -> str:
             f"{over_bytes.min_distance_m:.2f} m: quantisation of a close call")
 
 
+def condition_names(text: str) -> list[str]:
+    """--conditions: comma-separated names of CONDITIONS, in the order given, each once."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in CONDITIONS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown condition(s) {', '.join(unknown) or '(none given)'}; "
+                                         f"choose from {', '.join(CONDITIONS)}")
+    return list(dict.fromkeys(names))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sets", type=int, default=30, help="initial sets per world (150: the paper's)")
     parser.add_argument("--workers", type=int, default=min(2, len(os.sched_getaffinity(0))))
+    parser.add_argument("--conditions", type=condition_names, default=list(CONDITIONS),
+                        help=f"comma-separated link conditions to run (default all: {','.join(CONDITIONS)}); "
+                             "the clean-link agreement needs clean, the loss target clean and loss20")
     args = parser.parse_args()
     started = time.perf_counter()
-    report: dict = {"sets": args.sets, "workers": args.workers, "worlds": {}}
+    report: dict = {"sets": args.sets, "workers": args.workers, "conditions": args.conditions, "worlds": {}}
     loss_deltas, agree, total, differences = [], 0, 0, []
     print(f"{'world':6} {'condition':22} per configuration: captured goal timeout")
     for world, (path, configurations) in WORLDS.items():
@@ -88,7 +102,7 @@ def main() -> None:
         reference, _ = run_campaign(campaign, workers=args.workers)
         rows = {"in-process": {"outcomes": counts(reference)}}
         by_condition = {}
-        for name, faults in CONDITIONS.items():
+        for name, faults in (CONDITIONS[key] for key in args.conditions):
             counters = FaultCounters()
             results, wall_s = run_link_campaign(campaign, faults, workers=args.workers, counters=counters)
             by_condition[name] = results
@@ -97,15 +111,14 @@ def main() -> None:
             cells = "  ".join(f"{c:>7} {v['captured']:4} {v['goal']:4} {v['timeout']:4}"
                               for c, v in row["outcomes"].items())
             print(f"{world:6} {name:22} {cells}")
-        clean = by_condition["clean"]
-        for a, b in zip(reference, clean):
+        for a, b in zip(reference, by_condition.get("clean", ())):
             total += 1
             if a.outcome == b.outcome:
                 agree += 1
             else:
                 differences.append({"world": world, "set": a.set_index, "config": a.configuration,
                                     "in_process": a.outcome, "bytes": b.outcome, "why": explain(a, b)})
-        for configuration in configurations:
+        for configuration in configurations if {"clean", "loss 20%"} <= set(rows) else ():
             delta = (rows["loss 20%"]["outcomes"][configuration]["captured"]
                      - rows["clean"]["outcomes"][configuration]["captured"])
             loss_deltas.append({"world": world, "config": configuration, "captures_delta": delta,
@@ -114,20 +127,22 @@ def main() -> None:
     for d in differences:
         print(f"differs: {d['world']} set {d['set']} {d['config']}: in-process {d['in_process']}, "
               f"bytes {d['bytes']} ({d['why']})")
-    worst = max(abs(d["per_150"]) for d in loss_deltas)
-    agreement = agree / total
+    if loss_deltas:
+        worst = max(abs(d["per_150"]) for d in loss_deltas)
+        print(f"20 % loss vs clean, captures per {PER} sets: "
+              + ", ".join(f"{d['world']}/{d['config']} {d['per_150']:+}" for d in loss_deltas)
+              + f" (target within 2: {'met' if worst <= 2 else 'NOT met'})")
+        report.update({"loss20_captures_vs_clean": loss_deltas, "loss20_worst_per_150": worst,
+                       "loss20_target_met": worst <= 2})
+    if total:
+        agreement = agree / total
+        print(f"clean link agrees with the in-process campaign on {agree} of {total} encounters "
+              f"({100 * agreement:.1f} %, target 99 %: {'met' if agreement >= 0.99 else 'NOT met'})")
+        report.update({"clean_agreement": round(agreement, 4), "clean_agreement_target_met": agreement >= 0.99,
+                       "clean_differences": differences})
     wall_s = time.perf_counter() - started
-    print(f"20 % loss vs clean, captures per {PER} sets: "
-          + ", ".join(f"{d['world']}/{d['config']} {d['per_150']:+}" for d in loss_deltas)
-          + f" (target within 2: {'met' if worst <= 2 else 'NOT met'})")
-    print(f"clean link agrees with the in-process campaign on {agree} of {total} encounters "
-          f"({100 * agreement:.1f} %, target 99 %: {'met' if agreement >= 0.99 else 'NOT met'})")
     print(f"wall {wall_s:.0f} s with {args.workers} worker(s)")
-    report.update({
-        "loss20_captures_vs_clean": loss_deltas, "loss20_worst_per_150": worst, "loss20_target_met": worst <= 2,
-        "clean_agreement": round(agreement, 4), "clean_agreement_target_met": agreement >= 0.99,
-        "clean_differences": differences, "wall_s": round(wall_s, 1), "cpu": os.cpu_count(),
-    })
+    report.update({"wall_s": round(wall_s, 1), "cpu": os.cpu_count()})
     print(json.dumps(report))
 
 
