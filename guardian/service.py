@@ -17,7 +17,8 @@ from collections import Counter
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.beliefs.mode import ModeBelief, ModeReading
+from guardian.autopilot_beliefs import AutopilotBeliefWiring
+from guardian.beliefs.mode import ModeBelief
 from guardian.beliefs.own_position import OwnPositionBelief
 from guardian.beliefs.places import Places
 from guardian.config import GuardianConfig
@@ -29,7 +30,7 @@ from guardian.mavlink.commander import Commander, CommandingConfig, ack_addresse
 from guardian.mavlink.links import open_links
 from guardian.mavlink.notices import NoticeBudget, TokenBucket
 from guardian.mavlink.parameters import ParameterCheck
-from guardian.mavlink.profiles import CommandProfile, autopilot_name, choose_profile
+from guardian.mavlink.profiles import CommandProfile
 from guardian.mavlink.streams import StreamRequester
 from guardian.mavlink.units import Geodetic
 from guardian.polling import POLL_PERIOD_US
@@ -43,7 +44,10 @@ POLL_PERIOD_S = POLL_PERIOD_US / 1e6
 MAX_EXTRAPOLATION_S = 0.5
 
 
-class GuardianService:
+class GuardianService(AutopilotBeliefWiring):
+    """See the module's docstring; acting on the beliefs' conclusions is AutopilotBeliefWiring's job
+    (guardian/autopilot_beliefs.py)."""
+
     def __init__(self, config: GuardianConfig, rng: np.random.Generator, signing_timestamp: int = 0):
         daemon = config.daemon
         self.config = config
@@ -96,6 +100,7 @@ class GuardianService:
         self.started_at: float | None = None  # link time of the autopilot's first heartbeat
         self.polled_at: float | None = None  # link time of the last poll: the service's present
         self.last_heartbeat_at: float | None = None
+        self.last_autopilot_at: float | None = None  # link time of the autopilot's last message of any kind
         self.degraded: str | None = None
         # What it is, and its mode and arming as believed (guardian/beliefs/mode.py), not one HEARTBEAT's.
         self.autopilot_status: AutopilotStatus | None = None
@@ -145,6 +150,9 @@ class GuardianService:
         return packets
 
     def handle_message(self, message, now: float) -> None:
+        link = self.config.daemon.link
+        if message.get_srcSystem() == link.system_id and message.get_srcComponent() == link.autopilot_component:
+            self.last_autopilot_at = now  # any of its messages says the autopilot and the link are there
         had_home = self.decoder.home is not None
         items = self.decoder.decode(message, now)
         self._belief_reports(self.decoder.take_reports(), now)
@@ -169,102 +177,6 @@ class GuardianService:
             else:
                 self._link_message(item, now)
         self._flush_commander(now)
-
-    def _own_state(self, state: OwnState, now: float) -> None:
-        self._decide(state, now)
-        if self.core.own is state:  # the core took it: only then is it telemetry
-            self.own.fire("accepted", now)
-            self.counters["own_states"] += 1
-        else:
-            self.own.fire("refused", now)
-
-    @property
-    def last_own_at(self) -> float | None:
-        return self.own.last_at
-
-    @property
-    def first_own_at(self) -> float | None:
-        return self.own.first_at
-
-    def _belief_reports(self, reports: list[dict], now: float) -> None:
-        """Every change of belief, logged; those that matter said on the link too, and acted on."""
-        t = self.decoder.autopilot_t
-        for report in reports:
-            self.records.append({**report, "link_t": now, "t": t})
-            what = (report["belief"], report["what"])
-            if what == ("clock", "rebooted"):
-                self.records.append({"kind": "autopilot_rebooted", "link_t": now, "t": t})
-                self._notice("autopilot rebooted; reloading mission", now, "warning")
-                self._start_downloads(now)
-                if self.streams is not None:
-                    self.streams.restart()
-            elif what == ("home", "moved"):
-                self.records.append({"kind": "home_moved", "link_t": now, "t": t,
-                                     "from_origin_m": report["from_origin_m"]})
-            elif what == ("identity", "changed"):
-                self._notice(f"autopilot identity changed to {report['new']}", now, "critical")
-                self.autopilot_status = None  # what it is, and its mode, start afresh
-                self.mode = ModeBelief(self.config.daemon.beliefs.mode_confirm_s, self.rejected)
-                if self.advisory is not None and self.advisory.startswith("no command profile"):
-                    self.advisory = None  # the new identity is judged at its first heartbeat
-            elif what == ("battery", "jumped"):
-                self._notice(f"battery {report['old']:.0f} % -> {report['new']:.0f} %, held for long enough",
-                             now, "warning")
-
-    def _autopilot_status(self, status: AutopilotStatus, now: float) -> None:
-        """A HEARTBEAT from the autopilot guardian believes in (the identity belief let it through)."""
-        self.last_heartbeat_at = now
-        self.counters["autopilot_heartbeats"] += 1
-        if self.started_at is None:
-            self.started_at = now
-            self._start_downloads(now)
-            if self.advisory is not None:
-                self._advise(self.advisory, now, "notice")  # as asked: worth a line, not an alarm
-        profile = choose_profile(status.autopilot, status.vehicle_type)
-        if profile is None:
-            self.autopilot_status = status
-            if self.advisory is None:
-                self.advisory = f"no command profile for {autopilot_name(status.autopilot, status.vehicle_type)}"
-                self.counters["unsupported_autopilot"] += 1
-                self._advise(self.advisory, now, "critical")
-            return  # its mode numbers mean something else: the commander must not read them
-        if profile is not self.profile:
-            self._use_profile(profile, now)
-        self.mode.expected = self.commander.requested_mode
-        # Confirmation windows run on the autopilot's clock, which counts its heartbeats (a simulator
-        # run faster than real time sends them faster), not on the link's.
-        self.mode.heartbeat(ModeReading(status.mode, status.armed), self.decoder.clock.extrapolate(now))
-        self._mode_settled(status, now)
-
-    def _use_profile(self, profile: CommandProfile, now: float) -> None:
-        """Command this autopilot as its firmware wants (the first HEARTBEAT, or a new identity's)."""
-        # A new commander, also for another firmware after an identity change: what the old one held was
-        # in the old firmware's numbers.
-        self.profile = profile
-        self.commander = profile.commander(self.commanding_config, self.to_global, self.rejected)
-        self._commands_logged = 0
-        if self.streams is not None:
-            self.streams.stream_groups, self.streams.rates_hint = profile.stream_groups, profile.rates_hint
-        link = self.config.daemon.link
-        self.parameters = ParameterCheck(profile.parameters, link.system_id, link.autopilot_component) \
-            if profile.parameters else None
-        self.records.append({"kind": "profile", "link_t": now, "t": self.decoder.autopilot_t, "name": profile.name})
-
-    def _mode_settled(self, status: AutopilotStatus | None, now: float) -> None:
-        """Hand what the mode belief now holds to the commander, if it changed."""
-        self.commander.set_mode_unsettled(self.mode.unsettled, now)
-        believed = self.mode.believed
-        previous = self.autopilot_status
-        if believed is not None and (previous is None or (previous.mode, previous.armed) != (believed.mode,
-                                                                                                believed.armed)):
-            kind = status or previous
-            self.autopilot_status = AutopilotStatus(believed.mode, believed.armed, kind.autopilot, kind.vehicle_type)
-            if believed.armed and previous is not None and not previous.armed:
-                self.core.navigation = None  # armed again: send whatever the current behaviour asks for
-                self._disarmed_said = False
-            self.commander.on_status(self.autopilot_status, now)
-        self._belief_reports(self.mode.take_reports(), now)
-        self.commander.pump(now)
 
     def _advise(self, reason: str, now: float, severity: str) -> None:
         self.records.append({"kind": "advisory", "link_t": now, "t": self.decoder.autopilot_t, "reason": reason})
@@ -402,8 +314,7 @@ class GuardianService:
         self._mode_settled(None, now)
         self.own.fire("tick", now)
         self._check_health(now)
-        if self.streams is not None and self.last_heartbeat_at is not None and (
-                now - self.last_heartbeat_at <= self.config.daemon.safety.heartbeat_timeout_s):
+        if self.streams is not None and self.autopilot_there(now):
             # Only while the autopilot is there to answer: a lost link is not a slow stream.
             self._send(self.streams.poll(now, self.decoder.autopilot_messages))
             self._flush_streams(now)
@@ -415,27 +326,6 @@ class GuardianService:
         held_back = self.notice_budget.summary(now)
         if held_back is not None:
             self._say(held_back, now, "warning")
-
-    def _check_health(self, now: float) -> None:
-        if self.started_at is None:
-            return
-        safety = self.config.daemon.safety
-        problem = None
-        if self.last_heartbeat_at is not None and now - self.last_heartbeat_at > safety.heartbeat_timeout_s:
-            problem = f"autopilot heartbeat lost for {now - self.last_heartbeat_at:.1f} s"
-        elif self.own.state == "STALE" or (self.own.state == "NONE" and now - self.started_at > safety.stale_telemetry_s):
-            problem = "own-state telemetry stale"  # refused own states count as none (guardian/beliefs/own_position.py)
-        if problem and self.degraded is None:
-            self.degraded = problem
-            self.records.append({"kind": "degraded", "link_t": now, "t": self.decoder.autopilot_t, "reason": problem})
-            self._notice(f"degraded: {problem}", now, "critical")
-            if safety.degraded_action == "hold" and self.advisory is None and self.profile is not None:
-                self.commander.hold_now(self.decoder.autopilot_t, now, problem)
-        elif problem is None and self.degraded is not None:
-            self.records.append({"kind": "recovered", "link_t": now, "t": self.decoder.autopilot_t})
-            self._notice("telemetry back; guardian resumes", now, "notice")
-            self.degraded = None
-            self.core.navigation = None  # re-send whatever the current behaviour asks for
 
     # ------------------------------------------------------------ mission
 

@@ -52,11 +52,28 @@ def test_stale_telemetry_degrades_and_holds(pilot):
     assert heartbeats and heartbeats[-1].system_status == mavlink.MAV_STATE_CRITICAL
 
 
-def test_lost_heartbeat_degrades(pilot):
+def test_lost_heartbeat_degrades_after_the_heartbeat_timeout_not_three_missed_heartbeats(pilot):
+    approach(pilot, 1.0, 2.9, heartbeats=True)  # the last heartbeat at 3.0 s
+    approach(pilot, 3.9, 3.9, heartbeats=False)  # positions keep coming, heartbeats do not, to 7.7 s
+    assert pilot.service.degraded is None  # four missed 1 Hz heartbeats: not yet 5 s (FS_GCS_TIMEOUT's default)
+    approach(pilot, 7.8, 0.5, heartbeats=False)
+    assert pilot.service.degraded.startswith("autopilot heartbeat lost for 5.")
+
+
+def test_an_autopilot_silent_for_the_link_timeout_degrades_whatever_its_last_heartbeat():
+    config = GuardianConfig().with_configuration("B")
+    config = config.model_copy(update={"daemon": config.daemon.model_copy(update={  # only the silence counts:
+        "safety": config.daemon.safety.model_copy(update={"stale_telemetry_s": 30.0}),  # not stale positions,
+        "streams": config.daemon.streams.model_copy(update={"request": False})})})  # no stream requests answered
+    pilot = booted(config, seed=1)
     approach(pilot, 1.0, 2.9, heartbeats=True)
+    pilot.send(pilot.heartbeat())  # at 3.8 s: heartbeats are fresh ...
+    pilot.poll(6.7)
     assert pilot.service.degraded is None
-    approach(pilot, 3.9, 3.5, heartbeats=False)  # positions keep coming, heartbeats stop at 3.0 s
-    assert pilot.service.degraded.startswith("autopilot heartbeat lost for 3.")
+    pilot.poll(6.9)  # ... but nothing at all has come for over 3 s: the link (or the autopilot) is gone
+    assert pilot.service.degraded.startswith("autopilot silent for 3.")
+    approach(pilot, 7.0, 0.3, heartbeats=True)
+    assert pilot.service.degraded is None  # telemetry back: guardian resumes
 
 
 def test_guardian_identifies_as_a_companion_computer(pilot):

@@ -130,7 +130,7 @@ def test_stale_telemetry_degrades_holds_and_recovers(tmp_path):
             finally:
                 sim.proc.send_signal(signal.SIGCONT)
             reason = kinds(records, "degraded")[0]["reason"]
-            assert "heartbeat lost" in reason or "stale" in reason
+            assert "autopilot silent" in reason or "stale" in reason  # whichever 3 s rule is judged first
             assert any(c["command"] == "DO_SET_MODE HOLD" for c in kinds(records, "command"))
             records = wait_for_records(tmp_path, lambda r: kinds(r, "recovered"), 10, daemon)
             texts = [r["text"] for r in kinds(records, "status")]
