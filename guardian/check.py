@@ -153,5 +153,7 @@ def signing_summary(service) -> str:
     link = service.config.daemon.link
     pinned = state.pinned_link_id(link.system_id, link.autopilot_component)
     autopilot = "autopilot not heard signed yet" if pinned is None else f"autopilot signs on link id {pinned}"
-    required = "" if service.config.daemon.signing.require_signed_telemetry else ", unsigned accepted"
+    signing = service.config.daemon.signing
+    unsigned = [name for name in service.links if not signing.requires_signed(name)]
+    required = f", unsigned accepted on {' and '.join(unsigned)}" if unsigned else ""
     return f"signed ({autopilot}; {len(state.streams)} of {state.max_streams} streams{required})"

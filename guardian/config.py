@@ -423,7 +423,11 @@ class SafetyConfig(Frozen):
 class SigningConfig(Frozen):
     key_hex: str | None = Field(None, pattern=r"^[0-9a-fA-F]{64}$")  # the 32-byte MAVLink 2 secret key
     link_id: int = Field(0, ge=0, le=255)
-    require_signed_telemetry: bool = False  # ignore unsigned messages when a key is set
+    require_signed_telemetry: bool = False  # ignore unsigned messages when a key is set (every link, unless ...)
+    # ... a link's own policy says otherwise: "require_signed" or "accept_unsigned", by link role. A receiver
+    # of ADS-B or Remote ID that cannot sign can feed the threats link while the autopilot's must sign; the
+    # threats link takes only threat reports from other systems whatever its policy (guardian/mavlink/links.py).
+    link_policy: dict[Literal["autopilot", "threats"], Literal["require_signed", "accept_unsigned"]] = {}
     max_streams: int = Field(64, ge=1, le=65536)  # signing streams (system, component, link id) kept; no new ones beyond
     # The link id the autopilot signs guardian's port with; None: the one it first signs with, following it
     # only to newer timestamps (guardian/mavlink/signing.py, SigningState.pin_link_id).
@@ -432,6 +436,19 @@ class SigningConfig(Frozen):
     @property
     def key(self) -> bytes | None:
         return bytes.fromhex(self.key_hex) if self.key_hex else None
+
+    @model_validator(mode="after")
+    def _policy_needs_a_key(self):
+        if self.key_hex is None and "require_signed" in self.link_policy.values():
+            raise ValueError("link_policy requires signed packets on a link, but no key_hex is set to check them")
+        return self
+
+    def requires_signed(self, link: str) -> bool:
+        """Whether unsigned packets are refused on this link (only when a key is set: without one nothing is)."""
+        if self.key_hex is None:
+            return False
+        policy = self.link_policy.get(link)
+        return self.require_signed_telemetry if policy is None else policy == "require_signed"
 
 
 class BeliefsConfig(Frozen):

@@ -181,3 +181,46 @@ def test_the_daemon_in_memory_reads_each_link_by_its_role_and_answers_on_the_aut
     assert threats_link.sent == [] and autopilot_link.sent  # guardian speaks on the autopilot's link only
     assert daemon.service.links["threats"].refused == {"claims_own_system": 1}
     assert autopilot_link.closed and threats_link.closed
+
+
+def signing_service(**signing) -> GuardianService:
+    config = GuardianConfig.model_validate({"daemon": {"signing": {"key_hex": KEY.hex(), **signing}}})
+    return GuardianService(config, np.random.default_rng(0), signing_timestamp=T0)
+
+
+def test_the_threats_link_may_take_unsigned_reports_while_the_autopilot_link_requires_signing():
+    service = signing_service(require_signed_telemetry=True, link_policy={"threats": "accept_unsigned"})
+    service.receive(adsb_datagram(), 1.0, link="threats", datagram=True)  # a receiver that cannot sign
+    assert service.links["threats"].received == 1
+    unsigned_position = positions(1)[0]
+    service.receive(unsigned_position, 1.0, datagram=True)  # the autopilot's link still requires signing
+    assert service.links["autopilot"].received == 0 and service.links["autopilot"].refused["unsigned"] == 1
+    service.receive(signed(global_position(10_000, 0.5, 0.5), timestamp=T0 + 1), 1.1, datagram=True)
+    assert service.links["autopilot"].received == 1
+    # The threats link's policy takes unsigned threat reports, not the rover's identity.
+    service.receive(unsigned_position, 1.2, link="threats", datagram=True)
+    assert service.links["threats"].refused["claims_own_system"] == 1
+
+
+def test_without_a_link_policy_require_signed_telemetry_holds_on_every_link_and_a_policy_can_tighten_one():
+    strict = signing_service(require_signed_telemetry=True)
+    strict.receive(adsb_datagram(), 1.0, link="threats", datagram=True)
+    assert strict.links["threats"].refused["unsigned"] == 1
+    tightened = signing_service(link_policy={"autopilot": "require_signed"})  # unsigned threats still taken
+    tightened.receive(adsb_datagram(), 1.0, link="threats", datagram=True)
+    tightened.receive(positions(1)[0], 1.0, datagram=True)
+    assert tightened.links["threats"].received == 1 and tightened.links["autopilot"].refused["unsigned"] == 1
+
+
+def test_a_link_policy_is_validated_by_name():
+    import pytest
+
+    from guardian.config import ConfigError, validate
+
+    for signing, key in (({"link_policy": {"radio": "accept_unsigned"}}, "daemon.signing.link_policy.radio.[key]"),
+                         ({"link_policy": {"threats": "sometimes"}}, "daemon.signing.link_policy.threats")):
+        with pytest.raises(ConfigError) as bad:  # an unknown link, an unknown policy: each named
+            validate(GuardianConfig, {"daemon": {"signing": {"key_hex": KEY.hex(), **signing}}}, "test.toml")
+        assert bad.value.key == key
+    with pytest.raises(ConfigError, match="no key_hex"):  # nothing to check signatures with
+        validate(GuardianConfig, {"daemon": {"signing": {"link_policy": {"autopilot": "require_signed"}}}}, "t.toml")

@@ -23,13 +23,13 @@ from __future__ import annotations
 
 import binascii
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import NamedTuple
 
 from pymavlink.dialects.v10 import ardupilotmega as mavlink_v1
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.mavlink.signing import SIGNATURE_BLOCK_LEN, SigningState, signature_fields
+from guardian.mavlink.signing import SIGNATURE_BLOCK_LEN, STATE_POLICY, SigningState, StatePolicy, signature_fields
 
 _REVERSED_BITS = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
 
@@ -181,11 +181,15 @@ class Framer:
     signing state ever seeing them. Counters: ``frames``, ``garbage_bytes``
     (bytes in no packet) and ``candidates`` (packet starts examined: a
     candidate waiting for more bytes is counted again when they come).
+    ``unsigned_allowed``: this link's policy for unsigned packets (signing.py's SigningState); by default
+    the signing state's own.
     """
 
-    def __init__(self, signing: SigningState | None = None, screen: Screen | None = None):
+    def __init__(self, signing: SigningState | None = None, screen: Screen | None = None,
+                 unsigned_allowed: Collection[int] | None | StatePolicy = STATE_POLICY):
         self.signing = signing
         self.screen = screen
+        self.unsigned_allowed = unsigned_allowed
         self._buffer = bytearray()
         self._shadow_end = 0  # bytes before this offset belong to a failed candidate already reported
         self.frames = 0
@@ -282,7 +286,7 @@ class Framer:
                 return LinkError(refusal, total, msg_id, system=system), total
         verified = False
         if self.signing is not None:
-            refusal = self.signing.check(packet, msg_id, system, component, signed)
+            refusal = self.signing.check(packet, msg_id, system, component, signed, self.unsigned_allowed)
             if refusal is not None:
                 return LinkError(refusal, total, msg_id, system=system), total
             verified = signed

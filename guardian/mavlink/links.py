@@ -13,7 +13,11 @@ destroy autopilot packets when one framer served both. The roles:
   message that is not a threat report, before its signature is even looked at.
 
 All links share one :class:`~guardian.mavlink.signing.SigningState`, so a
-signed packet replayed from one link onto another is a replay.
+signed packet replayed from one link onto another is a replay. Whether
+unsigned packets are taken is each link's own policy
+(``daemon.signing.link_policy``, else ``require_signed_telemetry``): a threat
+receiver that cannot sign may feed the threats link while the autopilot's
+link requires signing.
 
 ``LinkReader.read(data, now)`` returns ``(packet, message)`` for each packet
 taken (message is None for a packet checked and logged but not worth
@@ -68,7 +72,8 @@ class LinkReader:
     """
 
     def __init__(self, name: str, role: LinkRole, own_system: int, signing: sig.SigningState | None = None,
-                 decode_ids: frozenset[int] | None = None, notices: NoticeLimiter | None = None):
+                 decode_ids: frozenset[int] | None = None, notices: NoticeLimiter | None = None,
+                 require_signed: bool | None = None):
         self.name = name
         self.role = LinkRole(role)
         self.own_system = own_system
@@ -76,7 +81,9 @@ class LinkReader:
         self.decode_ids = decode_ids
         self.notices = notices if notices is not None else NoticeLimiter()
         screen = self._threat_link_screen if self.role is LinkRole.THREATS else None
-        self.framer = Framer(signing, screen)
+        # This link's own policy for unsigned packets (daemon.signing.link_policy), or the signing state's.
+        unsigned_allowed = sig.STATE_POLICY if require_signed is None else (frozenset() if require_signed else None)
+        self.framer = Framer(signing, screen, unsigned_allowed)
         self.refused: Counter[str] = Counter()  # by cause, damage included
         self.received = 0
         self._parser = decoder()
@@ -154,7 +161,8 @@ def open_links(daemon: DaemonConfig, local_timestamp: int = 0,
                                  unsigned_allowed=frozenset() if signing.require_signed_telemetry else None)
         state.pin_link_id(link.system_id, link.autopilot_component, signing.autopilot_link_id)
     notices = NoticeLimiter(link.refusal_notice_period_s)
-    readers = {role.value: LinkReader(role.value, role, link.system_id, state, decode_ids, notices)
+    readers = {role.value: LinkReader(role.value, role, link.system_id, state, decode_ids, notices,
+                                      require_signed=signing.requires_signed(role.value))
                for role in LinkRole}
     return state, readers
 

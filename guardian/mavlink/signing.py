@@ -80,6 +80,13 @@ def signature(key: bytes, packet: bytes) -> bytes:
     return hashlib.sha256(key + packet[:-SIGNATURE_LEN]).digest()[:SIGNATURE_LEN]
 
 
+class StatePolicy:
+    """The type of STATE_POLICY: a link without a policy of its own follows the signing state's."""
+
+
+STATE_POLICY = StatePolicy()
+
+
 class SigningState:
     """Checks signed packets for guardian, on all its links: the key, the local timestamp, the stream table.
 
@@ -130,9 +137,13 @@ class SigningState:
         pin = self._pins.get((system, component))
         return None if pin is None else pin.link_id
 
-    def check(self, packet: bytes, msg_id: int, system: int, component: int, signed: bool) -> str | None:
+    def check(self, packet: bytes, msg_id: int, system: int, component: int, signed: bool,
+              unsigned_allowed: Collection[int] | None | StatePolicy = STATE_POLICY) -> str | None:
+        """``unsigned_allowed``: one link's policy for unsigned packets, as the constructor's (the state's own
+        if not given); signed packets meet the same checks and the same stream table on every link."""
         if not signed:
-            if self.unsigned_allowed is None or msg_id in self.unsigned_allowed:
+            allowed = self.unsigned_allowed if unsigned_allowed is STATE_POLICY else unsigned_allowed
+            if allowed is None or msg_id in allowed:
                 return None
             return self._refuse(UNSIGNED)
         link_id, timestamp = signature_fields(packet)
