@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import re
 import signal
 import subprocess
 import sys
@@ -100,6 +101,21 @@ def sim_endpoints(sim: subprocess.Popen, on_line: Callable[[str], None], timeout
             endpoints.append(line.split()[-1])
         elif line.startswith("guardian sim: ready"):
             return endpoints
+
+
+def daemon_endpoint(log_lines: list[str], role: str, daemon: subprocess.Popen, timeout: float = READY_TIMEOUT_S) -> str:
+    """The endpoint ``guardian run``'s ``role`` link is on, as it logged it (a listener's real port, for
+    ``udpin:...:0``); ``log_lines``: its stderr so far, filled by the caller's reader."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in list(log_lines):
+            match = re.search(rf"guardian {role} link on (\S+)", line)
+            if match:
+                return match.group(1)
+        if daemon.poll() is not None:
+            raise DemoError(f"guardian exited with {daemon.returncode} before logging its {role} link")
+        time.sleep(0.05)
+    raise DemoError(f"guardian logged no {role} link within {timeout:.0f} s")
 
 
 def _logger(log) -> Callable[[str], None]:

@@ -7,7 +7,6 @@ link asked for as port 0 really got, so no test probes for a free port.
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 import threading
@@ -15,6 +14,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from guardian.demo import DemoError, daemon_endpoint
 from guardian.logs.decisions import read_decisions
 
 REPO = Path(__file__).resolve().parents[2]
@@ -46,16 +46,10 @@ def running_daemon(connect: str, log_dir: Path, *args: str):
 
 def link_endpoint(proc: subprocess.Popen, role: str, timeout: float = 15.0) -> str:
     """The endpoint the daemon's ``role`` link is on, as it logged it (a listener's real port)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        for line in list(proc.log_lines):
-            match = re.search(rf"guardian {role} link on (\S+)", line)
-            if match:
-                return match.group(1)
-        if proc.poll() is not None:
-            raise AssertionError(f"guardian exited with {proc.returncode}: {''.join(proc.log_lines)}")
-        time.sleep(0.05)
-    raise AssertionError(f"guardian logged no {role} link within {timeout} s: {''.join(proc.log_lines)}")
+    try:
+        return daemon_endpoint(proc.log_lines, role, proc, timeout)
+    except DemoError as error:
+        raise AssertionError(f"{error}: {''.join(proc.log_lines)}") from None
 
 
 def wait_for_records(log_dir: Path, predicate, timeout: float, proc: subprocess.Popen | None = None) -> list[dict]:
