@@ -251,3 +251,21 @@ def test_handing_back_the_mode_guardian_itself_holds_sends_nothing():
     assert c.saved_mode is None and c.owned_mode is None
     c.on_status(AutopilotStatus(RoverMode.AUTO, True, *ARDUPILOT_ROVER), 2.0)  # the person's start
     assert not c.overridden
+
+
+def test_the_mode_guardian_set_shown_late_while_its_next_mode_change_goes_unanswered_is_no_override():
+    # At 30 % loss (bench/link.py, fast world set 2, guardian's preset): an evasion's HOLD acknowledged,
+    # then GUIDED sent and never answered; the HEARTBEATs showed the HOLD only then. It used to be read
+    # as a person's HOLD: guardian stood back, and the rover sat in HOLD until the encounter timed out.
+    c = commander()
+    c.apply([Hold(Behaviour.EVADE)], 10.0, 0.0)
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)  # HOLD: guardian's, the heartbeats say nothing yet
+    c.take_outgoing()
+    c.apply([FLEE], 11.0, 1.0)
+    assert sent(c) == [(mavlink.MAV_CMD_DO_SET_MODE, float(RoverMode.GUIDED), 0)]
+    for k in range(1, 5):  # no answer to any attempt
+        c.poll(1.0 + 0.5 * k)
+    c.on_status(AutopilotStatus(RoverMode.HOLD, True, *ARDUPILOT_ROVER), 3.2)  # guardian's own HOLD, late
+    assert not c.overridden and not any("someone else" in n for n in c.notices)
+    c.poll(6.0)  # the unanswered GUIDED settles: the behaviour is sent again, as for any lost mode change
+    assert c.retry == "DO_SET_MODE GUIDED unanswered"

@@ -270,6 +270,10 @@ class Commander:
             if request.phase != "sent":
                 self._mode_shown(request, now)
             return  # shown before its ACK came: the ACK settles it
+        if self.owned_mode is not None and status.mode == self.owned_mode:
+            # The mode guardian itself set and holds, shown only now (lost HEARTBEATs) while its next
+            # change is under way: no one else's. The pending request settles by its ACK or deadline.
+            return
         # The belief moved to a mode guardian did not ask for, and only on consecutive HEARTBEATs
         # (guardian/beliefs/mode.py): a person, or the autopilot itself (a failsafe), changed it.
         if self.owned_mode is not None or (self.saved_mode is not None and request is not None):
