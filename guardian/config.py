@@ -408,15 +408,17 @@ class SafetyConfig(Frozen):
     A link is judged lost by time without messages, not by a count of missed heartbeats: MAVLink
     leaves the count to the channel ("four or five" missed 1 Hz heartbeats on RF links, mavlink.io's
     heartbeat protocol), ArduPilot's FS_GCS_TIMEOUT defaults to 5 s and PX4's COM_DL_LOSS_T to 10 s.
-    Three lost 1 Hz heartbeats in a row happen every few minutes at 30 % loss; 3 s without any of
-    the autopilot's messages (10 Hz positions among them) does not happen while the link works.
+    Three lost 1 Hz heartbeats in a row happen every few minutes at 30 % loss, five now and then at
+    20 % (bench/link.py, 150 sets: 2 degraded HOLDs); 3 s without any of the autopilot's messages
+    (10 Hz positions among them) does not happen while the link works, so link_timeout_s catches a
+    lost link as fast as the old 3 s heartbeat rule did, and the heartbeat's own timeout can be PX4's 10 s.
     """
 
     stale_telemetry_s: float = Field(3.0, gt=0)  # own state older than this: degraded
     # No message of any kind from the autopilot for this long: it, or the link, is gone.
     link_timeout_s: float = Field(3.0, gt=0)
     # No HEARTBEAT for this long (its mode and arming unconfirmed), even with other messages coming.
-    heartbeat_timeout_s: float = Field(5.0, gt=0)
+    heartbeat_timeout_s: float = Field(10.0, gt=0)
     degraded_action: Literal["hold", "stop"] = "hold"  # HOLD the rover, or stop commanding
 
 

@@ -269,3 +269,13 @@ def test_the_mode_guardian_set_shown_late_while_its_next_mode_change_goes_unansw
     assert not c.overridden and not any("someone else" in n for n in c.notices)
     c.poll(6.0)  # the unanswered GUIDED settles: the behaviour is sent again, as for any lost mode change
     assert c.retry == "DO_SET_MODE GUIDED unanswered"
+
+
+def test_a_lost_first_target_is_sent_again_once_guided_is_acknowledged_without_waiting_for_a_heartbeat():
+    c = commander()
+    c.apply([FLEE], 10.0, 0.0)
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)  # GUIDED acknowledged; its HEARTBEATs lost so far
+    c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED), 0.2)
+    c.take_outgoing()  # the target went out with the speed, and was lost: no echo comes
+    c.poll(1.2)
+    assert [kind for kind, *_ in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT"]

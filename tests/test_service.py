@@ -54,10 +54,10 @@ def test_stale_telemetry_degrades_and_holds(pilot):
 
 def test_lost_heartbeat_degrades_after_the_heartbeat_timeout_not_three_missed_heartbeats(pilot):
     approach(pilot, 1.0, 2.9, heartbeats=True)  # the last heartbeat at 3.0 s
-    approach(pilot, 3.9, 3.9, heartbeats=False)  # positions keep coming, heartbeats do not, to 7.7 s
-    assert pilot.service.degraded is None  # four missed 1 Hz heartbeats: not yet 5 s (FS_GCS_TIMEOUT's default)
-    approach(pilot, 7.8, 0.5, heartbeats=False)
-    assert pilot.service.degraded.startswith("autopilot heartbeat lost for 5.")
+    approach(pilot, 3.9, 8.9, heartbeats=False)  # positions keep coming, heartbeats do not, to 12.7 s
+    assert pilot.service.degraded is None  # nine missed 1 Hz heartbeats: not yet 10 s (PX4's COM_DL_LOSS_T)
+    approach(pilot, 12.8, 0.5, heartbeats=False)
+    assert pilot.service.degraded.startswith("autopilot heartbeat lost for 10.")
 
 
 def test_an_autopilot_silent_for_the_link_timeout_degrades_whatever_its_last_heartbeat():

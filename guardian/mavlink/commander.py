@@ -403,8 +403,11 @@ class Commander:
 
     def _check_target(self, now: float) -> None:
         step = self.target_pending
+        # In the drive mode as the HEARTBEATs show it, or as the autopilot acknowledged it (they come at 1 Hz
+        # and are lost too: a lost first target must not wait for them while the rover stands in GUIDED).
+        in_drive_mode = self.DRIVE_MODE in (self.autopilot_mode, self.owned_mode)
         if (step is None or now - step.sent_at < self.config.target_confirm_s - 1e-9 or self.overridden
-                or self.autopilot_mode != self.DRIVE_MODE or self.mode_unsettled_since is not None):
+                or not in_drive_mode or self.mode_unsettled_since is not None):
             return
         if step.record.attempts < self.config.ack_attempts:
             if step.command_id is not None:  # a target sent as a command (PX4's reposition): one in flight at a time
