@@ -279,3 +279,13 @@ def test_a_lost_first_target_is_sent_again_once_guided_is_acknowledged_without_w
     c.take_outgoing()  # the target went out with the speed, and was lost: no echo comes
     c.poll(1.2)
     assert [kind for kind, *_ in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT"]
+
+
+def test_a_speed_refused_before_the_target_arrived_sends_the_target_again_at_once():
+    c = commander()
+    c.apply([FLEE], 10.0, 0.0)
+    c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE), 0.1)
+    c.take_outgoing()  # the target (lost) and the speed
+    c.on_ack(ack(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_RESULT_FAILED), 0.15)  # no destination yet
+    assert [kind for kind, *_ in sent(c)] == ["SET_POSITION_TARGET_GLOBAL_INT"]
+    assert c.speed_after_target == 1.0  # the speed follows once the target is echoed

@@ -445,6 +445,11 @@ class Commander:
         self.notices.append(f"{step.label}: {step.record.ack}")
         if step.speed is not None and self.target_pending is not None:
             self.speed_after_target, self.speed_set = step.speed, None  # refused before the target arrived
+            target = self.target_pending
+            if target.command_id is None and target.record.attempts < self.config.ack_attempts:
+                # Rover refuses a speed in GUIDED without a destination: the target sent just before was
+                # lost (or overtaken). Sent again now, not target_confirm_s later with the rover standing.
+                self._send(target, now)
         if step.target is not None:  # a target refused (PX4's reposition): the next GoTo sends it again
             self.speed_set = self.target_set = None
             self.target_pending = None
