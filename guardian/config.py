@@ -418,15 +418,33 @@ class StreamsConfig(Frozen):
 
 
 class SafetyConfig(Frozen):
+    """When guardian stops trusting its picture of the autopilot (degraded), and what it does then.
+
+    A link is judged lost by time without messages, not by a count of missed heartbeats: MAVLink
+    leaves the count to the channel ("four or five" missed 1 Hz heartbeats on RF links, mavlink.io's
+    heartbeat protocol), ArduPilot's FS_GCS_TIMEOUT defaults to 5 s and PX4's COM_DL_LOSS_T to 10 s.
+    Three lost 1 Hz heartbeats in a row happen every few minutes at 30 % loss, five now and then at
+    20 % (bench/link.py, 150 sets: 2 degraded HOLDs); 3 s without any of the autopilot's messages
+    (10 Hz positions among them) does not happen while the link works, so link_timeout_s catches a
+    lost link as fast as the old 3 s heartbeat rule did, and the heartbeat's own timeout can be PX4's 10 s.
+    """
+
     stale_telemetry_s: float = Field(3.0, gt=0)  # own state older than this: degraded
-    heartbeat_timeout_s: float = Field(3.0, gt=0)  # autopilot heartbeat lost: degraded
+    # No message of any kind from the autopilot for this long: it, or the link, is gone.
+    link_timeout_s: float = Field(3.0, gt=0)
+    # No HEARTBEAT for this long (its mode and arming unconfirmed), even with other messages coming.
+    heartbeat_timeout_s: float = Field(10.0, gt=0)
     degraded_action: Literal["hold", "stop"] = "hold"  # HOLD the rover, or stop commanding
 
 
 class SigningConfig(Frozen):
     key_hex: str | None = Field(None, pattern=r"^[0-9a-fA-F]{64}$")  # the 32-byte MAVLink 2 secret key
     link_id: int = Field(0, ge=0, le=255)
-    require_signed_telemetry: bool = False  # ignore unsigned messages when a key is set
+    require_signed_telemetry: bool = False  # ignore unsigned messages when a key is set (every link, unless ...)
+    # ... a link's own policy says otherwise: "require_signed" or "accept_unsigned", by link role. A receiver
+    # of ADS-B or Remote ID that cannot sign can feed the threats link while the autopilot's must sign; the
+    # threats link takes only threat reports from other systems whatever its policy (guardian/mavlink/links.py).
+    link_policy: dict[Literal["autopilot", "threats"], Literal["require_signed", "accept_unsigned"]] = {}
     max_streams: int = Field(64, ge=1, le=65536)  # signing streams (system, component, link id) kept; no new ones beyond
     # The link id the autopilot signs guardian's port with; None: the one it first signs with, following it
     # only to newer timestamps (guardian/mavlink/signing.py, SigningState.pin_link_id).
@@ -435,6 +453,19 @@ class SigningConfig(Frozen):
     @property
     def key(self) -> bytes | None:
         return bytes.fromhex(self.key_hex) if self.key_hex else None
+
+    @model_validator(mode="after")
+    def _policy_needs_a_key(self):
+        if self.key_hex is None and "require_signed" in self.link_policy.values():
+            raise ValueError("link_policy requires signed packets on a link, but no key_hex is set to check them")
+        return self
+
+    def requires_signed(self, link: str) -> bool:
+        """Whether unsigned packets are refused on this link (only when a key is set: without one nothing is)."""
+        if self.key_hex is None:
+            return False
+        policy = self.link_policy.get(link)
+        return self.require_signed_telemetry if policy is None else policy == "require_signed"
 
 
 class BeliefsConfig(Frozen):

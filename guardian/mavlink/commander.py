@@ -211,6 +211,10 @@ class Commander:
             if request.phase != "sent":
                 self._mode_shown(request, now)
             return  # shown before its ACK came: the ACK settles it
+        if self.owned_mode is not None and status.mode == self.owned_mode:
+            # The mode guardian itself set and holds, shown only now (lost HEARTBEATs) while its next
+            # change is under way: no one else's. The pending request settles by its ACK or deadline.
+            return
         # The belief moved to a mode guardian did not ask for, and only on consecutive HEARTBEATs
         # (guardian/beliefs/mode.py): a person, or the autopilot itself (a failsafe), changed it.
         if self.owned_mode is not None or (self.saved_mode is not None and request is not None):
@@ -341,8 +345,11 @@ class Commander:
 
     def _check_target(self, now: float) -> None:
         step = self.target_pending
+        # In the drive mode as the HEARTBEATs show it, or as the autopilot acknowledged it (they come at 1 Hz
+        # and are lost too: a lost first target must not wait for them while the rover stands in GUIDED).
+        in_drive_mode = self.DRIVE_MODE in (self.autopilot_mode, self.owned_mode)
         if (step is None or now - step.sent_at < self.config.target_confirm_s - 1e-9 or self.overridden
-                or self.autopilot_mode != self.DRIVE_MODE or self.mode_unsettled_since is not None):
+                or not in_drive_mode or self.mode_unsettled_since is not None):
             return
         if step.record.attempts < self.config.ack_attempts:
             if step.command_id is not None:  # a target sent as a command (PX4's reposition): one in flight at a time
@@ -380,6 +387,11 @@ class Commander:
         self.notices.append(f"{step.label}: {step.record.ack}")
         if step.speed is not None and self.target_pending is not None:
             self.speed_after_target, self.speed_set = step.speed, None  # refused before the target arrived
+            target = self.target_pending
+            if target.command_id is None and target.record.attempts < self.config.ack_attempts:
+                # Rover refuses a speed in GUIDED without a destination: the target sent just before was
+                # lost (or overtaken). Sent again now, not target_confirm_s later with the rover standing.
+                self._send(target, now)
         if step.target is not None:  # a target refused (PX4's reposition): the next GoTo sends it again
             self.speed_set = self.target_set = None
             self.target_pending = None
