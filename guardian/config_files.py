@@ -1,7 +1,8 @@
 """Reading configuration files: TOML with ``extends`` chains, merged, validated into pydantic models.
 
 A bad value is refused with the file, the dotted key and the reason (:class:`ConfigError`).
-guardian/config.py defines the models; this module knows nothing of them.
+guardian/config.py and guardian/config_daemon.py define the models; this module knows nothing of
+them but their common base, :class:`Frozen`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,13 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+
+class Frozen(BaseModel):
+    """Every configuration model: immutable, unknown keys refused, no NaN or infinity."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class ConfigError(ValueError):
