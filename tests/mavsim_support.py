@@ -142,7 +142,7 @@ def from_system(messages: list, sysid: int, name: str | None = None) -> list:
 def guided_to(gcs: Gcs, north: float, east: float, mask: int | None = None,
               frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> list:
     """SET_POSITION_TARGET_GLOBAL_INT to a local point (ArduPilot's position-only type mask unless given)."""
-    from guardian.mavlink import ardupilot
+    from guardian.mavlink.profiles import ardupilot_rover as ardupilot
 
     lat, lon = lat_lon_of(gcs.ap, north, east)
     mask = ardupilot.POSITION_ONLY if mask is None else mask
@@ -151,7 +151,7 @@ def guided_to(gcs: Gcs, north: float, east: float, mask: int | None = None,
 
 
 def armed_in_guided(gcs: Gcs) -> None:
-    from guardian.mavlink.ardupilot import RoverMode
+    from guardian.mavlink.profiles.ardupilot_rover import RoverMode
 
     assert gcs.arm() == ACCEPTED
     assert gcs.set_mode(RoverMode.GUIDED) == ACCEPTED

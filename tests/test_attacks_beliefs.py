@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from guardian.mavlink.ardupilot import RoverMode
+from guardian.mavlink.profiles.ardupilot_rover import RoverMode
 from guardian.mavlink.units import degE7_from_deg, geodetic_from_ned, mm_from_m
 from sim.campaign import load_campaign, run_encounter
 

@@ -4,7 +4,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.config import SigningConfig
-from guardian.mavlink.ardupilot import RoverMode
+from guardian.mavlink.profiles.ardupilot_rover import RoverMode
 from sim.campaign import load_campaign, run_encounter
 
 from .guardian_sim_pair import GuardianSimPair

@@ -4,8 +4,9 @@ import math
 
 import pytest
 
-from guardian.mavlink import ardupilot, units
-from guardian.mavlink.ardupilot import RoverMode, guided_target_kind
+from guardian.mavlink import units
+from guardian.mavlink.profiles import ardupilot_rover as ardupilot
+from guardian.mavlink.profiles.ardupilot_rover import RoverMode, guided_target_kind
 from guardian.mavlink.units import Geodetic
 
 HOME = Geodetic(-35.363261, 149.165230, 584.0)

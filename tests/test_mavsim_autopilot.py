@@ -8,7 +8,7 @@ import pytest
 from mavsim_support import (ACCEPTED, DENIED, FAILED, UNSUPPORTED, Gcs, ack_for, armed_in_guided, autopilot,
                             distance_to, from_system, guided_to, lat_lon_of, of_type)
 
-from guardian.mavlink.ardupilot import RoverMode
+from guardian.mavlink.profiles.ardupilot_rover import RoverMode
 from guardian.mavlink.units import deg_from_degE7
 from sim.link import mavlink
 

@@ -8,8 +8,8 @@ import pytest
 from mavsim_support import (ACCEPTED, Gcs, armed_in_guided, autopilot, distance_to, from_system, guided_to,
                             lat_lon_of, of_type)
 
-from guardian.mavlink import ardupilot
-from guardian.mavlink.ardupilot import RoverMode
+from guardian.mavlink.profiles import ardupilot_rover as ardupilot
+from guardian.mavlink.profiles.ardupilot_rover import RoverMode
 from sim.campaign import load_campaign, run_encounter
 from sim.link import mavlink
 from sim.scenarios import WORLD_KEY, encounter_seed, generate

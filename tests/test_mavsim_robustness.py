@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mavsim_support import ACCEPTED, DENIED, FAILED, Gcs, autopilot, of_type
 
-from guardian.mavlink.ardupilot import RoverMode
+from guardian.mavlink.profiles.ardupilot_rover import RoverMode
 from sim.link import mavlink, signing_key
 
 M = mavlink

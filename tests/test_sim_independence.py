@@ -10,7 +10,7 @@ from pathlib import Path
 
 SIM = Path(__file__).resolve().parent.parent / "sim"
 #: guardian modules that hold a firmware's mode numbers or command rules.
-FIRMWARE_KNOWLEDGE = ("guardian.mavlink.ardupilot", "guardian.mavlink.profiles", "guardian.mavlink.commander",
+FIRMWARE_KNOWLEDGE = ("guardian.mavlink.profiles", "guardian.mavlink.commander",
                       "guardian.mavlink.commands")
 
 
