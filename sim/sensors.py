@@ -47,7 +47,8 @@ def sources(config: SensingConfig) -> tuple[tuple[str, SourceConfig], ...]:
     return ((PRIMARY, config), *config.sources.items())
 
 
-def _perfect(config: SensingConfig) -> bool:
+def perfect_sensing(config: SensingConfig) -> bool:
+    """Whether ``config`` is the paper's sensing: the truth of every drone in range, every step."""
     return not (config.sources or config.rate_hz or config.latency_s or config.dropout or config.position_sigma_m
                 or config.false_alarms_per_s or not config.identified)
 
@@ -92,16 +93,17 @@ def false_alarms(
 
 def sense(
     state: SensingState, t: float, dt: float, truths: tuple[Vec3 | None, ...], rover: Vec3, first_reading_s: float,
-    config: SensingConfig, rng: np.random.Generator,
+    config: SensingConfig, rng: np.random.Generator, perfect: bool | None = None,
 ) -> tuple[SensingState, tuple[SensorReading, ...]]:
     """Take the readings due at ``t`` and deliver those whose latency has passed, oldest first.
 
     ``truths`` holds each drone's position, None for one not airborne (not
     yet launched): nothing senses it. A source with a rate samples at the
     first world step at or after each due time (so its period is rounded to
-    steps of ``dt``); without one it samples every step.
+    steps of ``dt``); without one it samples every step. ``perfect``: perfect_sensing(config), when
+    the caller already knows it.
     """
-    if _perfect(config):  # the paper's sensing: the truth, every step (and no generator draws)
+    if perfect_sensing(config) if perfect is None else perfect:  # the truth, every step (and no draws)
         if t < first_reading_s:
             return state, ()
         return state, tuple(SensorReading(t, PRIMARY, truth, True, rover, target=k) for k, truth in enumerate(truths)

@@ -17,7 +17,7 @@ import numpy as np
 from sim.config import DroneConfig, Range, WorldConfig
 from sim.pursuit import chase
 from sim.scenarios import DroneStart, Scenario
-from sim.sensors import PRIMARY, SensingState, SensorReading, sense
+from sim.sensors import PRIMARY, SensingState, SensorReading, perfect_sensing, sense
 from sim.vehicles import DroneState, RoverControl, RoverState, closest_approach, step_drone, step_rover
 
 Outcome = Literal["goal", "captured", "timeout"]
@@ -81,6 +81,7 @@ class World:
         # A scenario drawn from a start-delay range carries its own start; any other starts at the range's earliest.
         delay = config.rover.start_delay_s
         self._rover_start_s: float = delay.min if isinstance(delay, Range) else delay
+        self._perfect_sensing = perfect_sensing(config.sensing)  # asked once, not every step
 
     def drone_starts(self, scenario: Scenario) -> tuple[DroneStart, ...]:
         """``scenario.drone_starts()``, built once per scenario rather than every step."""
@@ -118,25 +119,25 @@ class World:
         rng: np.random.Generator, dt: float | None = None,
     ) -> tuple[SensingState, tuple[SensorReading, ...]]:
         """The sensors' readings at ``t`` (sim/sensors.py); a drone still on the ground is not sensed."""
-        truths = tuple(None if d.phase == "grounded" else (d.n, d.e, -d.altitude) for d in drones)
+        truths = tuple([None if d.phase == "grounded" else (d.n, d.e, -d.altitude) for d in drones])
         return sense(
             sensing, t, self.config.dt_s if dt is None else dt, truths,
-            (rover.n, rover.e, 0.0), scenario.first_reading_s, self.config.sensing, rng,
+            (rover.n, rover.e, 0.0), scenario.first_reading_s, self.config.sensing, rng, self._perfect_sensing,
         )
 
     def observe(self, state: WorldState, rng: np.random.Generator | None = None) -> Observation:
         """What the rover knows in ``state``; the sensing itself happened in initial() or step()."""
         rover = state.rover
-        primary = next((r.position for r in reversed(state.readings) if r.source == PRIMARY and r.target == 0), None)
+        primary = None
+        for reading in reversed(state.readings):
+            if reading.source == PRIMARY and reading.target == 0:
+                primary = reading.position
+                break
+        speed, heading = rover.speed, rover.heading
+        # Positional, in the field order: keyword arguments cost more, every step.
         return Observation(
-            t=state.t,
-            rover_position=(rover.n, rover.e, 0.0),
-            rover_velocity=(rover.speed * math.cos(rover.heading), rover.speed * math.sin(rover.heading), 0.0),
-            rover_heading_rad=rover.heading,
-            battery_pct=self.battery_pct(state.t),
-            threat_position=primary,
-            parcel_released=not rover.has_parcel,
-            readings=state.readings,
+            state.t, (rover.n, rover.e, 0.0), (speed * math.cos(heading), speed * math.sin(heading), 0.0), heading,
+            self.battery_pct(state.t), primary, not rover.has_parcel, state.readings,
         )
 
     def step(self, state: WorldState, control: RoverControl, rng: np.random.Generator, dt: float | None = None) -> Step:
@@ -153,15 +154,16 @@ class World:
             wants_parcel = bool(rng.random() < config.drone.parcel_preference)
             control = RoverControl(control.mode, control.target, control.speed_mps)
 
+        scenario = state.scenario
         target, speed = self._rover_goal(state, control)
         new_rover = step_rover(rover, target, speed, config.rover, dt)
         hideaway = config.hideaway
-        hidden = hideaway.protects and math.dist((new_rover.n, new_rover.e), state.scenario.refuge) <= hideaway.radius_m
+        hidden = hideaway.protects and math.dist((new_rover.n, new_rover.e), scenario.refuge) <= hideaway.radius_m
 
         drones: list[DroneState] = []
         captured = False
         approach_min = math.inf
-        for drone, drone_config, start in zip(state.drones, self.drone_configs, self.drone_starts(state.scenario)):
+        for drone, drone_config, start in zip(state.drones, self.drone_configs, self.drone_starts(scenario)):
             drone = self._drone_phase(drone, drone_config, start, t, new_rover, parcel if wants_parcel else None, hidden)
             if drone.phase == "parcel" and parcel is not None:
                 new_drone = step_drone(drone, parcel, drone_config, dt)
@@ -187,26 +189,19 @@ class World:
         outcome: Outcome | None = None
         if captured:
             outcome = "captured"
-        elif math.dist((new_rover.n, new_rover.e), state.scenario.goal) <= config.rover.goal_radius_m:
+        elif math.dist((new_rover.n, new_rover.e), scenario.goal) <= config.rover.goal_radius_m:
             outcome = "goal"
         elif t >= config.time_limit_s - 1e-9:
             outcome = "timeout"
-        sensing, readings = self._sense(state.sensing, t, new_rover, new_drones, state.scenario, rng, dt)
+        sensing, readings = self._sense(state.sensing, t, new_rover, new_drones, scenario, rng, dt)
+        # Positional, in the field order (t, scenario, rover, drones, control, parcel, drone_wants_parcel,
+        # parcel_taken, min_distance_m, outcome, sensing, readings): keywords cost more, every step.
         new_state = WorldState(
-            t=t,
-            scenario=state.scenario,
-            rover=new_rover,
-            drones=new_drones,
-            control=control,
-            parcel=parcel,
-            drone_wants_parcel=wants_parcel,
-            parcel_taken=parcel_taken,
-            min_distance_m=min(state.min_distance_m, approach_min),
-            outcome=outcome,
-            sensing=sensing,
-            readings=readings,
+            t, scenario, new_rover, new_drones, control, parcel, wants_parcel, parcel_taken,
+            min(state.min_distance_m, approach_min), outcome, sensing, readings,
         )
-        return Step(new_state, self.observe(new_state), outcome in ("goal", "captured"), outcome == "timeout")
+        return Step(new_state, self.observe(new_state), outcome == "goal" or outcome == "captured",
+                    outcome == "timeout")
 
     def _rover_goal(self, state: WorldState, control: RoverControl) -> tuple[tuple[float, float] | None, float]:
         rover = self.config.rover

@@ -102,6 +102,7 @@ class ConstantVelocity:
     def __init__(self) -> None:
         self._f: dict[float, np.ndarray] = {}
         self._q: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._scaled: dict[tuple[float, float, float], np.ndarray] = {}
 
     def transition(self, dt: float) -> np.ndarray:
         key = round(dt, 6)
@@ -130,6 +131,18 @@ class ConstantVelocity:
             q = self._q[key] = (unit - vertical, vertical)
         return q
 
+    def scaled_noise(self, dt: float, horizontal_var: float, vertical_var: float) -> np.ndarray:
+        """Q(dt) for these acceleration variances: ``noise`` scaled and summed, cached (an adaptive
+        filter's scale sits at 1 most of the time, so the same few variances repeat)."""
+        key = (round(dt, 6), horizontal_var, vertical_var)
+        q = self._scaled.get(key)
+        if q is None:
+            if len(self._scaled) > 256:
+                self._scaled.clear()
+            horizontal, vertical = self.noise(dt)
+            q = self._scaled[key] = horizontal * horizontal_var + vertical * vertical_var
+        return q
+
 
 def inverse_3x3(s: np.ndarray) -> np.ndarray:
     """The inverse of a 3x3 matrix by cofactors: twice as fast as np.linalg.inv at this size.
@@ -139,11 +152,12 @@ def inverse_3x3(s: np.ndarray) -> np.ndarray:
     (a, b, c), (d, e, f), (g, h, i) = s.tolist()
     co_a, co_b, co_c = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co_a + b * co_b + c * co_c
+    # Divided here rather than as an array: the same IEEE quotients, one numpy call fewer.
     return np.array([
-        [co_a, c * h - b * i, b * f - c * e],
-        [co_b, a * i - c * g, c * d - a * f],
-        [co_c, b * g - a * h, a * e - b * d],
-    ]) / det
+        [co_a / det, (c * h - b * i) / det, (b * f - c * e) / det],
+        [co_b / det, (a * i - c * g) / det, (c * d - a * f) / det],
+        [co_c / det, (b * g - a * h) / det, (a * e - b * d) / det],
+    ])
 
 
 class PositionKalmanFilter(KalmanFilter):
@@ -275,14 +289,14 @@ class TrackFilter:
 
     def predict(self, dt: float) -> None:
         f = self.model.transition(dt)
-        horizontal, vertical = self.model.noise(dt)
         if self.mode == "imm":
+            horizontal, vertical = self.model.noise(dt)
             for kf, sigma in zip(self.filters, self.sigmas):
                 kf.F, kf.Q = f, horizontal * sigma**2 + vertical * self.vertical_sigma_a**2
             self.imm.predict()
         else:
             scale2 = self.scale**2
-            q = horizontal * (self.sigma_a**2 * scale2) + vertical * (self.vertical_sigma_a**2 * scale2)
+            q = self.model.scaled_noise(dt, self.sigma_a**2 * scale2, self.vertical_sigma_a**2 * scale2)
             self.kf.predict(F=f, Q=q)
 
     def update(self, z: np.ndarray, r: np.ndarray, nis: float) -> None:

@@ -27,11 +27,20 @@ from dataclasses import dataclass
 Vector = Sequence[float]
 
 
+# The risk model calls these every decision for every track, so the 2D case (the horizontal
+# judgement) is spelled out, adding as sum() does (from 0, left to right; for two terms the
+# compensated sum of Python 3.12 on gives the same): the results are the loop's to the last bit.
+
+
 def _dot(a: Vector, b: Vector) -> float:
+    if len(a) == 2 and len(b) == 2:
+        return 0 + a[0] * b[0] + a[1] * b[1]
     return sum(x * y for x, y in zip(a, b))
 
 
 def _minus(a: Vector, b: Vector) -> tuple[float, ...]:
+    if len(a) == 2 and len(b) == 2:
+        return (a[0] - b[0], a[1] - b[1])
     return tuple(x - y for x, y in zip(a, b))
 
 
@@ -39,6 +48,9 @@ def closest_approach(relative_position: Vector, relative_velocity: Vector) -> tu
     """(time to CPA >= 0, miss distance) for r(t) = relative_position + relative_velocity * t."""
     speed2 = _dot(relative_velocity, relative_velocity)
     t_cpa = 0.0 if speed2 == 0.0 else max(0.0, -_dot(relative_position, relative_velocity) / speed2)
+    if len(relative_position) == 2 and len(relative_velocity) == 2:
+        (pn, pe), (vn, ve) = relative_position, relative_velocity
+        return t_cpa, math.sqrt(0 + (pn + vn * t_cpa) ** 2 + (pe + ve * t_cpa) ** 2)
     miss = math.sqrt(sum((p + v * t_cpa) ** 2 for p, v in zip(relative_position, relative_velocity)))
     return t_cpa, miss
 

@@ -31,19 +31,22 @@ class Track:
     def confirmed(self) -> bool:
         return self.status is Status.CONFIRMED
 
+    # The state read as Python floats (tolist) rather than numpy scalars: the same IEEE arithmetic,
+    # without numpy's per-scalar cost, several times per track and decision.
+
     def position_at(self, t: float) -> Vec3:
         """Constant-velocity extrapolation to ``t``; the filter is not touched."""
-        x = self.filter.x
+        n, e, d, vn, ve, vd = self.filter.x.tolist()
         dt = t - self.t
-        return (float(x[0] + x[3] * dt), float(x[1] + x[4] * dt), float(x[2] + x[5] * dt))
+        return (n + vn * dt, e + ve * dt, d + vd * dt)
 
     @property
     def velocity(self) -> Vec3:
-        x = self.filter.x
-        return (float(x[3]), float(x[4]), float(x[5]))
+        _, _, _, vn, ve, vd = self.filter.x.tolist()
+        return (vn, ve, vd)
 
     @property
     def position_sigma_m(self) -> float:
         """The largest position standard deviation along an axis."""
-        p = self.filter.P
-        return float(max(p[0, 0], p[1, 1], p[2, 2])) ** 0.5
+        pn, pe, pd = self.filter.P.diagonal()[:3].tolist()
+        return max(pn, pe, pd) ** 0.5
