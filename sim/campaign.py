@@ -8,6 +8,7 @@ function of (campaign seed, set index, mode, configuration).
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
@@ -34,7 +35,7 @@ from guardian.config import (
 )
 from guardian.core import GuardianCore
 from guardian.events import (
-    GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
+    Event, GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
 )
 from guardian.trigger import DONE
 from sim import oracle
@@ -203,24 +204,37 @@ def threat_id(drone_index: int) -> str:
     return THREAT_ID if drone_index == 0 else f"{THREAT_ID}{drone_index + 1}"
 
 
-def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
-    """One telemetry cycle: the readings that arrived, then own state, which triggers the decision.
+def telemetry(observation: Observation) -> list[Event]:
+    """One telemetry cycle as guardian's events: the readings that arrived, then own state (which
+    triggers the decision).
 
     An identified reading names the drone; an anonymous one arrives as an
     offset from where the rover was when it was taken, as an obstacle sensor
     reports it (OBSTACLE_DISTANCE_3D in MAV_FRAME_LOCAL_OFFSET_NED).
     """
-    t = observation.t
+    events: list[Event] = []
     for reading in observation.readings:
         if reading.identified:
-            core.handle(ThreatPosition(reading.t, threat_id(reading.target), reading.position, reading.source), t)
+            events.append(ThreatPosition(reading.t, threat_id(reading.target), reading.position, reading.source))
         else:
             offset = tuple(p - r for p, r in zip(reading.position, reading.rover))
-            core.handle(ThreatDetection(reading.t, offset, "local_offset_ned", reading.source), t)
-    own = OwnState(
-        t, observation.rover_position, observation.rover_velocity, observation.rover_heading_rad, observation.battery_pct
-    )
-    return core.handle(own, t)
+            events.append(ThreatDetection(reading.t, offset, "local_offset_ned", reading.source))
+    events.append(OwnState(
+        observation.t, observation.rover_position, observation.rover_velocity, observation.rover_heading_rad,
+        observation.battery_pct,
+    ))
+    return events
+
+
+def feed(core: GuardianCore, observation: Observation, events: list[Event] | None = None) -> list[Intent]:
+    """One telemetry cycle into ``core``: the intents of its decision. ``events``: telemetry(observation),
+    built once when several cores are fed the same cycle (events are values, so they can be shared)."""
+    t = observation.t
+    if events is None:
+        events = telemetry(observation)
+    for event in events[:-1]:
+        core.handle(event, t)
+    return core.handle(events[-1], t)
 
 
 def run_encounter(
@@ -231,39 +245,104 @@ def run_encounter(
 
     ``escapable`` is the oracle's verdict for the set and mode, carried into the result.
     """
+    return run_encounters(campaign, set_index, mode, (configuration,), None if trace is None else [trace],
+                          escapable)[0]
+
+
+@dataclass(slots=True, eq=False)
+class _Guarded:
+    """One configuration's guardian in :func:`run_encounters`, and the control it has the rover under."""
+
+    configuration: str
+    core: GuardianCore
+    passive: bool
+    trace: list[dict] | None
+    control: RoverControl = RoverControl()
+    # repr(control), kept while the control object is the same: the world is shared only under exactly
+    # the same control (repr tells -0.0 from 0.0, which == does not and atan2 does).
+    keyed: RoverControl | None = None
+    key: str = ""
+
+    def control_key(self) -> str:
+        if self.keyed is not self.control:
+            self.keyed, self.key = self.control, repr(self.control)
+        return self.key
+
+
+def run_encounters(
+    campaign: Campaign, set_index: int, mode: str, configurations: tuple[str, ...] | list[str],
+    traces: list[list[dict]] | None = None, escapable: bool | None = None,
+) -> list[EncounterResult]:
+    """Several configurations on one initial set and mode, each to its end, in the order given; with
+    ``traces``, one decision log per configuration.
+
+    They run in lockstep: configurations that have kept the rover under the same control at every step
+    so far share one world (its states are values; the generator is copied when they part), so it
+    steps once for all of them until their controls differ (C, with no response, shares A's and B's
+    until they first respond). Each result is the one its configuration gives alone.
+    """
     world_config = campaign.world_for(mode)
     world = World(world_config)
     scenario = generate(campaign.seed, set_index, world_config)
     world_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, WORLD_KEY))
-    core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
-    guardian = campaign.guardian_for(configuration)
-    core = GuardianCore(guardian, core_rng, start_t=0.0)
-    # With no response enabled the core only ever resumes the task the rover is already on, so the
-    # control never changes: without a trace to write, the encounter is the world alone (C runs 2x faster).
-    passive = trace is None and not guardian.trigger.enabled
-    core.handle(MissionGoal(0.0, scenario.goal), 0.0)
-    core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
-    state, observation = world.initial(scenario, world_rng)
-    control = RoverControl()
-    if trace is not None:
-        trace.append(encounter_header(campaign, scenario, mode, configuration))
-    while True:
-        intents = [] if passive else feed(core, observation)
-        control = control_after(control, intents)
+    guarded = []
+    for k, configuration in enumerate(configurations):
+        trace = None if traces is None else traces[k]
+        guardian = campaign.guardian_for(configuration)
+        core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
+        core = GuardianCore(guardian, core_rng, start_t=0.0)
+        core.handle(MissionGoal(0.0, scenario.goal), 0.0)
+        core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
         if trace is not None:
-            trace.append(core.record(observation.t, intents) | {"truth": truth(state)})
-        step = world.step(state, control, world_rng)
-        if control.release_parcel:
-            control = RoverControl(control.mode, control.target, control.speed_mps)
-        state, observation = step.state, step.observation
-        if step.terminated or step.truncated:
-            break
-    core.end(state.t)
-    if trace is not None:
-        trace.append(core.record(state.t, []) | {"truth": truth(state)})
-        trace.append({"kind": "outcome", "t": state.t, "outcome": state.outcome,
-                      "final_distance_m": final_distance(state)})
-    return encounter_result(set_index, mode, configuration, state, core.trigger, escapable)
+            trace.append(encounter_header(campaign, scenario, mode, configuration))
+        # With no response enabled the core only ever resumes the task the rover is already on, so the
+        # control never changes: without a trace to write, the encounter is the world alone (C runs 2x faster).
+        guarded.append(_Guarded(configuration, core, trace is None and not guardian.trigger.enabled, trace))
+    results: list[EncounterResult | None] = [None] * len(guarded)
+    state, observation = world.initial(scenario, world_rng)
+    worlds = [(state, observation, world_rng, guarded)]  # each shared by the configurations listed with it
+    while worlds:
+        going_on = []
+        for state, observation, rng, sharing in worlds:
+            events = None if all(g.passive for g in sharing) else telemetry(observation)
+            for g in sharing:
+                intents = [] if g.passive else feed(g.core, observation, events)
+                g.control = control_after(g.control, intents)
+                if g.trace is not None:
+                    g.trace.append(g.core.record(observation.t, intents) | {"truth": truth(state)})
+            for part_rng, part in _parted(sharing, rng):
+                step = world.step(state, part[0].control, part_rng)
+                for g in part:
+                    if g.control.release_parcel:
+                        g.control = RoverControl(g.control.mode, g.control.target, g.control.speed_mps)
+                if not (step.terminated or step.truncated):
+                    going_on.append((step.state, step.observation, part_rng, part))
+                    continue
+                end = step.state
+                for g in part:
+                    g.core.end(end.t)
+                    if g.trace is not None:
+                        g.trace.append(g.core.record(end.t, []) | {"truth": truth(end)})
+                        g.trace.append({"kind": "outcome", "t": end.t, "outcome": end.outcome,
+                                        "final_distance_m": final_distance(end)})
+                    results[guarded.index(g)] = encounter_result(
+                        set_index, mode, g.configuration, end, g.core.trigger, escapable)
+        worlds = going_on
+    return results
+
+
+def _parted(sharing: list[_Guarded], rng: np.random.Generator) -> list[tuple[np.random.Generator, list[_Guarded]]]:
+    """``sharing`` split by control, each part with its generator: the first keeps ``rng``, the others
+    get copies of it taken before any part steps (so each draws what it would have drawn alone)."""
+    if len(sharing) == 1:
+        return [(rng, sharing)]
+    parts: dict[str, list[_Guarded]] = {}
+    for g in sharing:
+        parts.setdefault(g.control_key(), []).append(g)
+    if len(parts) == 1:
+        return [(rng, sharing)]
+    groups = list(parts.values())
+    return [(rng, groups[0]), *((copy.deepcopy(rng), group) for group in groups[1:])]
 
 
 def final_distance(state) -> float:
@@ -303,7 +382,7 @@ def run_set(campaign: Campaign, set_index: int, mode: str) -> list[EncounterResu
     """Every configuration on one initial set and mode, with the escape oracle run once for them all."""
     world_config = campaign.world_for(mode)
     verdict = oracle.escapable(world_config, campaign.seed, generate(campaign.seed, set_index, world_config))
-    return [run_encounter(campaign, set_index, mode, name, escapable=verdict) for name in campaign.configurations]
+    return run_encounters(campaign, set_index, mode, campaign.configurations, escapable=verdict)
 
 
 def encounter_header(campaign: Campaign, scenario, mode: str, configuration: str) -> dict:
