@@ -172,8 +172,11 @@ class Trigger:
         rows = self.rows.get((self.state, event))
         if not rows:
             raise TriggerError(f"event {event!s} is not allowed in state {self.state!s}")
-        situation = Situation(self.state, event, t - self.entered_t, risk, self.config)
-        row = next((row for row in rows if row.guard(situation)), None)
+        if rows[0].guard is ALWAYS:
+            row = rows[0]  # the level the state already has (or END): no situation to weigh, every decision
+        else:
+            situation = Situation(self.state, event, t - self.entered_t, risk, self.config)
+            row = next((row for row in rows if row.guard(situation)), None)
         if row is None:
             raise TriggerError(f"no guard passed for event {event!s} in state {self.state!s}")
         if row.next_state != self.state:

@@ -94,9 +94,8 @@ class EvadePlanner:
     ) -> list[Intent]:
         """One decision. ``force_replan`` ignores the hold time (the benchmark computes the bands every call)."""
         self._bands = None
-        arrays = threat_arrays(threats, self.threat_model)
         shelters = tuple(refuges) if self.config.refuges_shelter else ()
-        choice = self._decide(t, rover, heading, goal, shelters, arrays, force_replan)
+        choice = self._decide(t, rover, heading, goal, shelters, threats, force_replan)
         self.choice, self.last_reason = choice, choice.reason
         if choice.reason == "refuge_stay":
             return [Hold(Behaviour.EVADE)]
@@ -119,20 +118,31 @@ class EvadePlanner:
 
     # ------------------------------------------------------------ the decision
 
-    def _decide(self, t, rover, heading, goal, refuges, threats: ThreatArrays, force_replan) -> EvadeChoice:
+    def _decide(self, t, rover, heading, goal, refuges, estimates: Sequence[ThreatEstimate],
+                force_replan) -> EvadeChoice:
         config = self.config
+        # The threats as arrays only once a prediction needs them: most decisions keep a choice
+        # checked a moment ago, and building the arrays would cost more than the rest of them.
+        threats: ThreatArrays | None = None
         inside = occupied_refuge(rover, refuges, config.refuge_radius_m)
-        if inside is not None and any_threat_within(rover, threats, config.refuge_stay_m):
-            return EvadeChoice("refuge_stay", inside, heading, True, t)
+        if inside is not None:
+            threats = threat_arrays(estimates, self.threat_model)
+            if any_threat_within(rover, threats, config.refuge_stay_m):
+                return EvadeChoice("refuge_stay", inside, heading, True, t)
+        count = len(estimates)
         held = self.choice if self._still_applies(self.choice, goal, refuges) else None
         # An unsafe choice (no safe heading) is not held: it is weighed against a fresh one every time.
         if held is not None and held.safe and not force_replan and t - held.t < config.replan_s:
-            if t - self.checked_t < config.check_s and threats.count == self.checked_count:
+            if t - self.checked_t < config.check_s and count == self.checked_count:
                 return held  # checked a moment ago, against as many threats as now
+            if threats is None:
+                threats = threat_arrays(estimates, self.threat_model)
             self.checked_t, self.checked_count = t, threats.count
             held_now = self._reassess(held, rover, heading, threats)
             if held_now.safe:
                 return held_now
+        if threats is None:
+            threats = threat_arrays(estimates, self.threat_model)
         self.checked_t, self.checked_count = t, threats.count
         fresh = self._fresh(t, rover, heading, goal, refuges, threats)
         if held is None or fresh.reason not in BAND_REASONS:

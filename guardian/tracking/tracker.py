@@ -78,11 +78,15 @@ class Tracker:
         # count as misses for tentative tracks (M-of-N counts scans, not messages).
         self._scan_period: dict[str, float] = {}
         self._next_anonymous = 1
+        # The time of the last deleter pass while no track has changed since: positions(t) and
+        # velocities(t) of one decision need it once (every input and forget clears it).
+        self._deleted_t: float | None = None
 
     # ------------------------------------------------------------ inputs
 
     def update(self, reading: ThreatPosition) -> None:
         """One identified reading."""
+        self._deleted_t = None
         reason = self._refusal(reading.t, reading.position, reading.velocity, reading.sigma_m, reading.vertical_sigma_m)
         if reason:
             self.rejected[reason] += 1
@@ -130,6 +134,7 @@ class Tracker:
 
     def detect(self, t: float, position: Vec3, source: str = "obstacle", sigma_m: float | None = None) -> None:
         """One anonymous detection at a local NED ``position``; part of the scan (source, t)."""
+        self._deleted_t = None
         reason = self._refusal(t, position, None, sigma_m, None)
         if reason:
             self.rejected[reason] += 1
@@ -146,6 +151,8 @@ class Tracker:
             self.dropped.append(f"{source}:scan")
 
     def forget(self, track_ids: list[str]) -> None:
+        if track_ids:
+            self._deleted_t = None
         for track_id in track_ids:
             self.tracks.pop(track_id, None)
             drop_contender(self.contenders, track_id)
@@ -215,11 +222,14 @@ class Tracker:
             self.events["confirmed"] += 1
 
     def _delete(self, t: float) -> None:
+        if self._deleted_t == t:
+            return  # a pass at t already found what there was to delete, and nothing has changed since
         gone = self.deleter.delete(self.tracks, t)
         for _, why in gone:
             self.events[f"deleted_{why}"] += 1
         if gone and self.contenders:
             self.forget([track_id for track_id, _ in gone])  # their contender entries
+        self._deleted_t = t
 
     def _finish_scan(self) -> None:
         if self._scan_key is None:
