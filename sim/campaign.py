@@ -8,7 +8,6 @@ function of (campaign seed, set index, mode, configuration).
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 import math
@@ -40,6 +39,7 @@ from guardian.events import (
 from guardian.trigger import DONE
 from sim import oracle
 from sim.config import Frozen, WorldConfig
+from sim.lockstep import Guarded, parted, shares_core
 from sim.metrics import RESPONSES, EncounterResult, tables
 from sim.scenarios import GUARDIAN_KEY, WORLD_KEY, encounter_seed, generate
 from sim.vehicles import RoverControl
@@ -249,26 +249,6 @@ def run_encounter(
                           escapable)[0]
 
 
-@dataclass(slots=True, eq=False)
-class _Guarded:
-    """One configuration's guardian in :func:`run_encounters`, and the control it has the rover under."""
-
-    configuration: str
-    core: GuardianCore
-    passive: bool
-    trace: list[dict] | None
-    control: RoverControl = RoverControl()
-    # repr(control), kept while the control object is the same: the world is shared only under exactly
-    # the same control (repr tells -0.0 from 0.0, which == does not and atan2 does).
-    keyed: RoverControl | None = None
-    key: str = ""
-
-    def control_key(self) -> str:
-        if self.keyed is not self.control:
-            self.keyed, self.key = self.control, repr(self.control)
-        return self.key
-
-
 def run_encounters(
     campaign: Campaign, set_index: int, mode: str, configurations: tuple[str, ...] | list[str],
     traces: list[list[dict]] | None = None, escapable: bool | None = None,
@@ -276,28 +256,41 @@ def run_encounters(
     """Several configurations on one initial set and mode, each to its end, in the order given; with
     ``traces``, one decision log per configuration.
 
-    They run in lockstep: configurations that have kept the rover under the same control at every step
-    so far share one world (its states are values; the generator is copied when they part), so it
-    steps once for all of them until their controls differ (C, with no response, shares A's and B's
-    until they first respond). Each result is the one its configuration gives alone.
+    They run in lockstep, sharing the world while their controls agree and (without traces) one core
+    among guardians that differ only in their triggers, while the triggers agree (sim/lockstep.py).
+    Each result is the one its configuration gives alone.
     """
     world_config = campaign.world_for(mode)
     world = World(world_config)
     scenario = generate(campaign.seed, set_index, world_config)
     world_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, WORLD_KEY))
-    guarded = []
+    start: list[Event] = [MissionGoal(0.0, scenario.goal), Refuges(0.0, (scenario.refuge,))]
+
+    def new_core(guardian: GuardianConfig) -> GuardianCore:
+        core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
+        return GuardianCore(guardian, core_rng, start_t=0.0)
+
+    guarded: list[Guarded] = []
     for k, configuration in enumerate(configurations):
         trace = None if traces is None else traces[k]
         guardian = campaign.guardian_for(configuration)
-        core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
-        core = GuardianCore(guardian, core_rng, start_t=0.0)
-        core.handle(MissionGoal(0.0, scenario.goal), 0.0)
-        core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
-        if trace is not None:
-            trace.append(encounter_header(campaign, scenario, mode, configuration))
         # With no response enabled the core only ever resumes the task the rover is already on, so the
         # control never changes: without a trace to write, the encounter is the world alone (C runs 2x faster).
-        guarded.append(_Guarded(configuration, core, trace is None and not guardian.trigger.enabled, trace))
+        g = Guarded(configuration, guardian, trace is None and not guardian.trigger.enabled, trace)
+        leader = None if trace is not None or g.passive else next(
+            (o for o in guarded if o.leader is None and o.trace is None and not o.passive
+             and shares_core(o.guardian, guardian)), None)
+        if leader is not None:
+            g.follow(leader)
+        else:
+            g.core = new_core(guardian)
+            g.trigger = g.core.trigger
+            g.log.append((start, 0.0))
+            for event in start:
+                g.core.handle(event, 0.0)
+            if trace is not None:
+                trace.append(encounter_header(campaign, scenario, mode, configuration))
+        guarded.append(g)
     results: list[EncounterResult | None] = [None] * len(guarded)
     state, observation = world.initial(scenario, world_rng)
     worlds = [(state, observation, world_rng, guarded)]  # each shared by the configurations listed with it
@@ -306,11 +299,9 @@ def run_encounters(
         for state, observation, rng, sharing in worlds:
             events = None if all(g.passive for g in sharing) else telemetry(observation)
             for g in sharing:
-                intents = [] if g.passive else feed(g.core, observation, events)
-                g.control = control_after(g.control, intents)
-                if g.trace is not None:
-                    g.trace.append(g.core.record(observation.t, intents) | {"truth": truth(state)})
-            for part_rng, part in _parted(sharing, rng):
+                if g.leader is None:
+                    _decide(g, state, observation, events, new_core)
+            for part_rng, part in parted(sharing, rng):
                 step = world.step(state, part[0].control, part_rng)
                 for g in part:
                     if g.control.release_parcel:
@@ -320,29 +311,32 @@ def run_encounters(
                     continue
                 end = step.state
                 for g in part:
-                    g.core.end(end.t)
+                    if g.leader is None:
+                        g.core.end(end.t)  # a leader's trigger ends its followers' too
                     if g.trace is not None:
                         g.trace.append(g.core.record(end.t, []) | {"truth": truth(end)})
                         g.trace.append({"kind": "outcome", "t": end.t, "outcome": end.outcome,
                                         "final_distance_m": final_distance(end)})
+                for g in part:
                     results[guarded.index(g)] = encounter_result(
-                        set_index, mode, g.configuration, end, g.core.trigger, escapable)
+                        set_index, mode, g.configuration, end, g.trigger, escapable)
         worlds = going_on
     return results
 
 
-def _parted(sharing: list[_Guarded], rng: np.random.Generator) -> list[tuple[np.random.Generator, list[_Guarded]]]:
-    """``sharing`` split by control, each part with its generator: the first keeps ``rng``, the others
-    get copies of it taken before any part steps (so each draws what it would have drawn alone)."""
-    if len(sharing) == 1:
-        return [(rng, sharing)]
-    parts: dict[str, list[_Guarded]] = {}
-    for g in sharing:
-        parts.setdefault(g.control_key(), []).append(g)
-    if len(parts) == 1:
-        return [(rng, sharing)]
-    groups = list(parts.values())
-    return [(rng, groups[0]), *((copy.deepcopy(rng), group) for group in groups[1:])]
+def _decide(g: Guarded, state, observation: Observation, events: list[Event] | None, new_core) -> None:
+    """``g``'s core takes one telemetry cycle; its control, and its followers', follow the intents. A
+    follower whose trigger left the leader's gets a core of its own, whose last decision it takes instead."""
+    intents = [] if g.passive else feed(g.core, observation, events)
+    g.control = control_after(g.control, intents)
+    if g.trace is not None:
+        g.trace.append(g.core.record(observation.t, intents) | {"truth": truth(state)})
+    if not g.followers:
+        return
+    g.log.append((events, observation.t))
+    for follower in list(g.followers):
+        own = intents if follower.still_follows() else follower.part(new_core)
+        follower.control = control_after(follower.control, own)
 
 
 def final_distance(state) -> float:

@@ -183,9 +183,9 @@ class Tracker:
     # ------------------------------------------------------------ internals
 
     def _refusal(self, t, position, velocity, sigma_m, vertical_sigma_m) -> str | None:
-        values = (t, *position, *(velocity or ()))
-        if not all(math.isfinite(v) for v in values):
-            return "not_finite"
+        for v in (t, *position, *(velocity or ())):  # a loop: a generator under all() costs more, every reading
+            if not math.isfinite(v):
+                return "not_finite"
         limit = self.config.max_range_m
         if abs(position[0]) > limit or abs(position[1]) > limit or abs(position[2]) > limit:
             return "out_of_range"
