@@ -96,8 +96,11 @@ class LatestReadings:
             return identity
         # The nearest hypothesis the reading is consistent with: no further than its threat could have flown.
         slack = CONTRADICTION_SIGMAS * (reading.sigma_m or self.sigma_for(reading.source))
-        consistent = [(math.dist(r.position, reading.position), tid, r) for tid, r in known
-                      if math.dist(r.position, reading.position) <= self.max_speed_mps * abs(reading.t - r.t) + slack]
+        consistent = []
+        for tid, r in known:  # a loop, so each distance is taken once: every reading comes here
+            distance = math.dist(r.position, reading.position)
+            if distance <= self.max_speed_mps * abs(reading.t - r.t) + slack:
+                consistent.append((distance, tid, r))
         if consistent:
             _, threat_id, last = min(consistent, key=lambda c: c[0])
             return threat_id if reading.t >= last.t else None

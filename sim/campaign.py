@@ -34,7 +34,8 @@ from guardian.config import (
 )
 from guardian.core import GuardianCore
 from guardian.events import (
-    Event, GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
+    Event, GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection,
+    ThreatPosition,
 )
 from guardian.trigger import DONE
 from sim import oracle

@@ -88,7 +88,8 @@ class Guarded:
     def follow(self, leader: Guarded) -> None:
         """Decide by ``leader``'s core from now on (both before their first decision)."""
         if not isinstance(leader.trigger, SharedTrigger):
-            leader.trigger = leader.core.trigger = SharedTrigger(leader.guardian.trigger)  # as fresh as the one it replaces
+            # Before any decision: as fresh as the trigger it replaces.
+            leader.trigger = leader.core.trigger = SharedTrigger(leader.guardian.trigger)
         self.leader, self.trigger = leader, Trigger(self.guardian.trigger)
         leader.followers.append(self)
         leader.trigger.followers.append(self.trigger)
@@ -117,11 +118,12 @@ def parted(sharing: list[Guarded], rng: np.random.Generator) -> list[tuple[np.ra
     get copies of it taken before any part steps (so each draws what it would have drawn alone)."""
     if len(sharing) == 1:
         return [(rng, sharing)]
+    first = sharing[0].control_key()
+    if all(g.control_key() == first for g in sharing):
+        return [(rng, sharing)]  # the common case, without building the parts
     parts: dict[str, list[Guarded]] = {}
     for g in sharing:
         parts.setdefault(g.control_key(), []).append(g)
-    if len(parts) == 1:
-        return [(rng, sharing)]
     groups = list(parts.values())
     return [(rng, groups[0]), *((copy.deepcopy(rng), group) for group in groups[1:])]
 

@@ -106,8 +106,8 @@ def sense(
     if perfect_sensing(config) if perfect is None else perfect:  # the truth, every step (and no draws)
         if t < first_reading_s:
             return state, ()
-        return state, tuple(SensorReading(t, PRIMARY, truth, True, rover, target=k) for k, truth in enumerate(truths)
-                            if truth is not None and in_range(truth, rover, config))
+        return state, tuple([SensorReading(t, PRIMARY, truth, True, rover, False, k) for k, truth in enumerate(truths)
+                             if truth is not None and in_range(truth, rover, config)])
     named = sources(config)
     due_times = list(state.next_sample_t) or [t] * len(named)
     in_flight = list(state.in_flight)

@@ -19,9 +19,17 @@ Point = tuple[float, float]
 RoverMode = Literal["auto", "guided", "hold"]
 
 
+TWO_PI = 2 * math.pi
+
+
 def wrap(angle: float) -> float:
     """An angle in [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+# The steppers below run for every vehicle at every step of every encounter, so they clamp with
+# conditional expressions rather than min() and max(), and wrap angles inline: the same values
+# (min(a, b) is b if b < a else a; max(a, b) is b if b > a else a), at a fraction of the calls.
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,12 +79,16 @@ def step_rover(rover: RoverState, target: Point | None, speed: float, config: Ro
     distance = math.hypot(dn, de)
     if distance <= config.arrive_radius_m:
         return RoverState(rover.n, rover.e, rover.heading, 0.0, rover.has_parcel)
-    error = wrap(math.atan2(de, dn) - rover.heading)
+    error = (math.atan2(de, dn) - rover.heading + math.pi) % TWO_PI - math.pi
     if abs(error) > config.heading_tolerance_rad:
-        turn = max(-config.turn_rate_radps * dt, min(config.turn_rate_radps * dt, error))
-        return RoverState(rover.n, rover.e, wrap(rover.heading + turn), 0.0, rover.has_parcel)
+        limit = config.turn_rate_radps * dt
+        turn = error if error < limit else limit
+        turn = turn if turn > -limit else -limit
+        heading = (rover.heading + turn + math.pi) % TWO_PI - math.pi
+        return RoverState(rover.n, rover.e, heading, 0.0, rover.has_parcel)
     heading = rover.heading + error  # the last small correction happens while driving
-    travel = min(speed * dt, distance)
+    travel = speed * dt
+    travel = distance if distance < travel else travel
     return RoverState(
         rover.n + travel * math.cos(heading), rover.e + travel * math.sin(heading), heading, travel / dt, rover.has_parcel
     )
@@ -97,19 +109,23 @@ def step_drone(
         return DroneState(drone.n, drone.e, drone.altitude, drone.heading, drone.phase, 0.0, drone.lost_since)
     dn, de = target[0] - drone.n, target[1] - drone.e
     distance = math.hypot(dn, de)
-    error = wrap(math.atan2(de, dn) - drone.heading)
+    error = (math.atan2(de, dn) - drone.heading + math.pi) % TWO_PI - math.pi
     limit = config.turn_rate_radps * dt
     if turn is None:
-        turn = max(-limit, min(limit, error))
-        speed = config.speed_mps * max(0.0, math.cos(error - turn))
+        turn = error if error < limit else limit
+        turn = turn if turn > -limit else -limit
+        alignment = math.cos(error - turn)
+        speed = config.speed_mps * (alignment if alignment > 0.0 else 0.0)
     else:
-        turn = max(-limit, min(limit, turn))
+        turn = turn if turn < limit else limit
+        turn = turn if turn > -limit else -limit
         speed = config.speed_mps  # a navigating drone flies on at full speed; it does not stop to aim
-    heading = wrap(drone.heading + turn)
+    heading = (drone.heading + turn + math.pi) % TWO_PI - math.pi
     if config.max_accel_mps2 is not None:
         change = config.max_accel_mps2 * dt
         speed = max(drone.speed - change, min(drone.speed + change, speed))
-    travel = min(speed * dt, distance)
+    travel = speed * dt
+    travel = distance if distance < travel else travel
     return DroneState(
         drone.n + travel * math.cos(heading),
         drone.e + travel * math.sin(heading),
@@ -130,5 +146,10 @@ def closest_approach(a0: Point, a1: Point, b0: Point, b1: Point) -> float:
     dn = (a1[0] - b1[0]) - rn0
     de = (a1[1] - b1[1]) - re0
     span = dn * dn + de * de
-    s = 0.0 if span == 0.0 else max(0.0, min(1.0, -(rn0 * dn + re0 * de) / span))
+    if span == 0.0:
+        s = 0.0
+    else:
+        s = -(rn0 * dn + re0 * de) / span
+        s = s if s < 1.0 else 1.0
+        s = s if s > 0.0 else 0.0
     return math.hypot(rn0 + s * dn, re0 + s * de)

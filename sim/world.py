@@ -112,7 +112,9 @@ class World:
     def battery_pct(self, t: float) -> float:
         """Remaining charge: 100 (B_TOTAL - t phi) / B_TOTAL, i.e. (B_TOTAL - t phi) / 6 for B_TOTAL = 600 (eq. 11)."""
         battery = self.config.battery
-        return max(0.0, min(100.0, 100.0 * (battery.capacity - t * battery.discharge_per_s) / battery.capacity))
+        pct = 100.0 * (battery.capacity - t * battery.discharge_per_s) / battery.capacity
+        pct = pct if pct < 100.0 else 100.0  # min(100, max(0, pct)) as conditionals: every step
+        return pct if pct > 0.0 else 0.0
 
     def _sense(
         self, sensing: SensingState, t: float, rover: RoverState, drones: tuple[DroneState, ...], scenario: Scenario,
@@ -177,7 +179,7 @@ class World:
             approach = closest_approach(
                 (rover.n, rover.e), (new_rover.n, new_rover.e), (drone.n, drone.e), (new_drone.n, new_drone.e)
             )
-            approach_min = min(approach_min, approach)
+            approach_min = approach if approach < approach_min else approach_min
             if new_drone.phase == "parcel" and parcel is not None and math.dist((new_drone.n, new_drone.e), parcel) < capture:
                 parcel, parcel_taken = None, True
                 new_drone = DroneState(new_drone.n, new_drone.e, new_drone.altitude, new_drone.heading, "home")
@@ -198,7 +200,7 @@ class World:
         # parcel_taken, min_distance_m, outcome, sensing, readings): keywords cost more, every step.
         new_state = WorldState(
             t, scenario, new_rover, new_drones, control, parcel, wants_parcel, parcel_taken,
-            min(state.min_distance_m, approach_min), outcome, sensing, readings,
+            approach_min if approach_min < state.min_distance_m else state.min_distance_m, outcome, sensing, readings,
         )
         return Step(new_state, self.observe(new_state), outcome == "goal" or outcome == "captured",
                     outcome == "timeout")
