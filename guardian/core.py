@@ -158,6 +158,8 @@ class GuardianCore:
 
     def _forget_dropped(self) -> None:
         """Threats the cap dropped leave the risk model at once, so it holds no more than the picture does."""
+        if not self.threats.dropped:
+            return  # the usual case, twice a telemetry cycle: nothing to take
         dropped = self.threats.take_dropped()
         if dropped:
             self.rejected["beyond_max_threats"] += len(dropped)
