@@ -102,7 +102,7 @@ class LatestReadings:
             if distance <= self.max_speed_mps * abs(reading.t - r.t) + slack:
                 consistent.append((distance, tid, r))
         if consistent:
-            _, threat_id, last = min(consistent, key=lambda c: c[0])
+            _, threat_id, last = consistent[0] if len(consistent) == 1 else min(consistent, key=lambda c: c[0])
             return threat_id if reading.t >= last.t else None
         if identity not in self.readings:
             return identity

@@ -298,9 +298,11 @@ def run_encounters(
     while worlds:
         going_on = []
         for state, observation, rng, sharing in worlds:
-            events = None if all(g.passive for g in sharing) else telemetry(observation)
+            events = None  # built once, for the first core that decides
             for g in sharing:
-                if g.leader is None:
+                if g.leader is None and not g.passive:  # a passive one's control never changes
+                    if events is None:
+                        events = telemetry(observation)
                     _decide(g, state, observation, events, new_core)
             for part_rng, part in parted(sharing, rng):
                 step = world.step(state, part[0].control, part_rng)
@@ -328,7 +330,7 @@ def run_encounters(
 def _decide(g: Guarded, state, observation: Observation, events: list[Event] | None, new_core) -> None:
     """``g``'s core takes one telemetry cycle; its control, and its followers', follow the intents. A
     follower whose trigger left the leader's gets a core of its own, whose last decision it takes instead."""
-    intents = [] if g.passive else feed(g.core, observation, events)
+    intents = feed(g.core, observation, events)
     g.control = control_after(g.control, intents)
     if g.trace is not None:
         g.trace.append(g.core.record(observation.t, intents) | {"truth": truth(state)})

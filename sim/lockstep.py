@@ -118,12 +118,12 @@ def parted(sharing: list[Guarded], rng: np.random.Generator) -> list[tuple[np.ra
     get copies of it taken before any part steps (so each draws what it would have drawn alone)."""
     if len(sharing) == 1:
         return [(rng, sharing)]
-    first = sharing[0].control_key()
-    if all(g.control_key() == first for g in sharing):
+    keys = [g.control_key() for g in sharing]
+    if keys.count(keys[0]) == len(keys):
         return [(rng, sharing)]  # the common case, without building the parts
     parts: dict[str, list[Guarded]] = {}
-    for g in sharing:
-        parts.setdefault(g.control_key(), []).append(g)
+    for g, key in zip(sharing, keys):
+        parts.setdefault(key, []).append(g)
     groups = list(parts.values())
     return [(rng, groups[0]), *((copy.deepcopy(rng), group) for group in groups[1:])]
 

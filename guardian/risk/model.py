@@ -26,7 +26,7 @@ class RiskAssessment:
 class ThreatFactors:
     """The environment factors of one threat."""
 
-    __slots__ = ("factors", "closing", "last_seen_t", "distance_m")
+    __slots__ = ("factors", "closing", "last_seen_t", "distance_m", "_weighted")
 
     def __init__(self, config: RiskConfig, start_t: float):
         factors: list[SlopeFactor | ApproachSpeedFactor] = []
@@ -40,6 +40,9 @@ class ThreatFactors:
         self.closing = ClosingFactor(config.closing) if config.closing.enabled else None
         self.last_seen_t = start_t
         self.distance_m = float("inf")
+        # (weighted(), its sum) until a factor samples again: the battery changes every decision, the
+        # paper's windows only every period_s, so most assessments would add up the same scores.
+        self._weighted: tuple[dict[str, float], float] | None = None
 
     def observe(self, t: float, distance_m: float, kinematics: Kinematics | None = None) -> bool:
         """Feed every factor; True if any took a sample (the closing factor, when on, takes one every time)."""
@@ -51,13 +54,25 @@ class ThreatFactors:
         if self.closing is not None:
             self.closing.observe(t, kinematics)
             sampled = True
+        if sampled:
+            self._weighted = None
         return sampled
 
     def weighted(self) -> dict[str, float]:
-        parts = {factor.name: factor.weight * factor.score() for factor in self.factors}
-        if self.closing is not None:
-            parts[self.closing.name] = self.closing.weight * self.closing.score()
-        return parts
+        """w_i * r_i by factor name: the same dict until a factor samples again (read it, do not change it)."""
+        return self._parts_and_subtotal()[0]
+
+    def subtotal(self) -> float:
+        """The sum of weighted()."""
+        return self._parts_and_subtotal()[1]
+
+    def _parts_and_subtotal(self) -> tuple[dict[str, float], float]:
+        if self._weighted is None:
+            parts = {factor.name: factor.weight * factor.score() for factor in self.factors}
+            if self.closing is not None:
+                parts[self.closing.name] = self.closing.weight * self.closing.score()
+            self._weighted = (parts, sum(parts.values()))
+        return self._weighted
 
 
 class RiskModel:
@@ -112,8 +127,7 @@ class RiskModel:
     def _assess(self, t: float) -> RiskAssessment:
         worst_id, worst, worst_parts = None, 0.0, {}
         for threat_id, threat in self.threats.items():
-            parts = threat.weighted()
-            subtotal = sum(parts.values())
+            parts, subtotal = threat.weighted(), threat.subtotal()
             if worst_id is None or subtotal > worst:
                 worst_id, worst, worst_parts = threat_id, subtotal, parts
         contributions = dict(worst_parts)
