@@ -9,6 +9,7 @@ function of (campaign seed, set index, mode, configuration).
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import math
 import os
@@ -453,6 +454,9 @@ def run_campaign(campaign: Campaign, workers: int = 1, progress=None) -> tuple[l
         pool = None
     else:
         chunk = max(1, len(todo) // (workers * 8))
+        if campaign.guardian.tracking.enabled or any(g.tracking.enabled for _, g in campaign.presets):
+            # Loaded here, forked workers start with it (filterpy and scipy: ~0.7 s each, per campaign).
+            importlib.import_module("guardian.tracking.tracker")
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign,))
         batches = pool.map(_run_set, todo, chunksize=chunk)
     try:
