@@ -9,6 +9,7 @@ function of (campaign seed, set index, mode, configuration).
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import math
 import os
@@ -34,11 +35,13 @@ from guardian.config import (
 )
 from guardian.core import GuardianCore
 from guardian.events import (
-    GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection, ThreatPosition,
+    Event, GoTo, Hold, Intent, MissionGoal, OwnState, Refuges, ReleaseParcel, ResumeTask, ThreatDetection,
+    ThreatPosition,
 )
 from guardian.trigger import DONE
 from sim import oracle
 from sim.config import Frozen, WorldConfig
+from sim.lockstep import Guarded, parted, shares_core
 from sim.metrics import RESPONSES, EncounterResult, tables
 from sim.scenarios import GUARDIAN_KEY, WORLD_KEY, encounter_seed, generate
 from sim.vehicles import RoverControl
@@ -203,24 +206,37 @@ def threat_id(drone_index: int) -> str:
     return THREAT_ID if drone_index == 0 else f"{THREAT_ID}{drone_index + 1}"
 
 
-def feed(core: GuardianCore, observation: Observation) -> list[Intent]:
-    """One telemetry cycle: the readings that arrived, then own state, which triggers the decision.
+def telemetry(observation: Observation) -> list[Event]:
+    """One telemetry cycle as guardian's events: the readings that arrived, then own state (which
+    triggers the decision).
 
     An identified reading names the drone; an anonymous one arrives as an
     offset from where the rover was when it was taken, as an obstacle sensor
     reports it (OBSTACLE_DISTANCE_3D in MAV_FRAME_LOCAL_OFFSET_NED).
     """
-    t = observation.t
+    events: list[Event] = []
     for reading in observation.readings:
         if reading.identified:
-            core.handle(ThreatPosition(reading.t, threat_id(reading.target), reading.position, reading.source), t)
+            events.append(ThreatPosition(reading.t, threat_id(reading.target), reading.position, reading.source))
         else:
             offset = tuple(p - r for p, r in zip(reading.position, reading.rover))
-            core.handle(ThreatDetection(reading.t, offset, "local_offset_ned", reading.source), t)
-    own = OwnState(
-        t, observation.rover_position, observation.rover_velocity, observation.rover_heading_rad, observation.battery_pct
-    )
-    return core.handle(own, t)
+            events.append(ThreatDetection(reading.t, offset, "local_offset_ned", reading.source))
+    events.append(OwnState(
+        observation.t, observation.rover_position, observation.rover_velocity, observation.rover_heading_rad,
+        observation.battery_pct,
+    ))
+    return events
+
+
+def feed(core: GuardianCore, observation: Observation, events: list[Event] | None = None) -> list[Intent]:
+    """One telemetry cycle into ``core``: the intents of its decision. ``events``: telemetry(observation),
+    built once when several cores are fed the same cycle (events are values, so they can be shared)."""
+    t = observation.t
+    if events is None:
+        events = telemetry(observation)
+    for event in events[:-1]:
+        core.handle(event, t)
+    return core.handle(events[-1], t)
 
 
 def run_encounter(
@@ -231,39 +247,100 @@ def run_encounter(
 
     ``escapable`` is the oracle's verdict for the set and mode, carried into the result.
     """
+    return run_encounters(campaign, set_index, mode, (configuration,), None if trace is None else [trace],
+                          escapable)[0]
+
+
+def run_encounters(
+    campaign: Campaign, set_index: int, mode: str, configurations: tuple[str, ...] | list[str],
+    traces: list[list[dict]] | None = None, escapable: bool | None = None,
+) -> list[EncounterResult]:
+    """Several configurations on one initial set and mode, each to its end, in the order given; with
+    ``traces``, one decision log per configuration.
+
+    They run in lockstep, sharing the world while their controls agree and (without traces) one core
+    among guardians that differ only in their triggers, while the triggers agree (sim/lockstep.py).
+    Each result is the one its configuration gives alone.
+    """
     world_config = campaign.world_for(mode)
     world = World(world_config)
     scenario = generate(campaign.seed, set_index, world_config)
     world_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, WORLD_KEY))
-    core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
-    guardian = campaign.guardian_for(configuration)
-    core = GuardianCore(guardian, core_rng, start_t=0.0)
-    # With no response enabled the core only ever resumes the task the rover is already on, so the
-    # control never changes: without a trace to write, the encounter is the world alone (C runs 2x faster).
-    passive = trace is None and not guardian.trigger.enabled
-    core.handle(MissionGoal(0.0, scenario.goal), 0.0)
-    core.handle(Refuges(0.0, (scenario.refuge,)), 0.0)
+    start: list[Event] = [MissionGoal(0.0, scenario.goal), Refuges(0.0, (scenario.refuge,))]
+
+    def new_core(guardian: GuardianConfig) -> GuardianCore:
+        core_rng = np.random.default_rng(encounter_seed(campaign.seed, set_index, GUARDIAN_KEY))
+        return GuardianCore(guardian, core_rng, start_t=0.0)
+
+    guarded: list[Guarded] = []
+    for k, configuration in enumerate(configurations):
+        trace = None if traces is None else traces[k]
+        guardian = campaign.guardian_for(configuration)
+        # With no response enabled the core only ever resumes the task the rover is already on, so the
+        # control never changes: without a trace to write, the encounter is the world alone (C runs 2x faster).
+        g = Guarded(configuration, guardian, trace is None and not guardian.trigger.enabled, trace)
+        leader = None if trace is not None or g.passive else next(
+            (o for o in guarded if o.leader is None and o.trace is None and not o.passive
+             and shares_core(o.guardian, guardian)), None)
+        if leader is not None:
+            g.follow(leader)
+        else:
+            g.core = new_core(guardian)
+            g.trigger = g.core.trigger
+            g.log.append((start, 0.0))
+            for event in start:
+                g.core.handle(event, 0.0)
+            if trace is not None:
+                trace.append(encounter_header(campaign, scenario, mode, configuration))
+        guarded.append(g)
+    results: list[EncounterResult | None] = [None] * len(guarded)
     state, observation = world.initial(scenario, world_rng)
-    control = RoverControl()
-    if trace is not None:
-        trace.append(encounter_header(campaign, scenario, mode, configuration))
-    while True:
-        intents = [] if passive else feed(core, observation)
-        control = control_after(control, intents)
-        if trace is not None:
-            trace.append(core.record(observation.t, intents) | {"truth": truth(state)})
-        step = world.step(state, control, world_rng)
-        if control.release_parcel:
-            control = RoverControl(control.mode, control.target, control.speed_mps)
-        state, observation = step.state, step.observation
-        if step.terminated or step.truncated:
-            break
-    core.end(state.t)
-    if trace is not None:
-        trace.append(core.record(state.t, []) | {"truth": truth(state)})
-        trace.append({"kind": "outcome", "t": state.t, "outcome": state.outcome,
-                      "final_distance_m": final_distance(state)})
-    return encounter_result(set_index, mode, configuration, state, core.trigger, escapable)
+    worlds = [(state, observation, world_rng, guarded)]  # each shared by the configurations listed with it
+    while worlds:
+        going_on = []
+        for state, observation, rng, sharing in worlds:
+            events = None  # built once, for the first core that decides
+            for g in sharing:
+                if g.leader is None and not g.passive:  # a passive one's control never changes
+                    if events is None:
+                        events = telemetry(observation)
+                    _decide(g, state, observation, events, new_core)
+            for part_rng, part in parted(sharing, rng):
+                step = world.step(state, part[0].control, part_rng)
+                for g in part:
+                    if g.control.release_parcel:
+                        g.control = RoverControl(g.control.mode, g.control.target, g.control.speed_mps)
+                if not (step.terminated or step.truncated):
+                    going_on.append((step.state, step.observation, part_rng, part))
+                    continue
+                end = step.state
+                for g in part:
+                    if g.leader is None:
+                        g.core.end(end.t)  # a leader's trigger ends its followers' too
+                    if g.trace is not None:
+                        g.trace.append(g.core.record(end.t, []) | {"truth": truth(end)})
+                        g.trace.append({"kind": "outcome", "t": end.t, "outcome": end.outcome,
+                                        "final_distance_m": final_distance(end)})
+                for g in part:
+                    results[guarded.index(g)] = encounter_result(
+                        set_index, mode, g.configuration, end, g.trigger, escapable)
+        worlds = going_on
+    return results
+
+
+def _decide(g: Guarded, state, observation: Observation, events: list[Event] | None, new_core) -> None:
+    """``g``'s core takes one telemetry cycle; its control, and its followers', follow the intents. A
+    follower whose trigger left the leader's gets a core of its own, whose last decision it takes instead."""
+    intents = feed(g.core, observation, events)
+    g.control = control_after(g.control, intents)
+    if g.trace is not None:
+        g.trace.append(g.core.record(observation.t, intents) | {"truth": truth(state)})
+    if not g.followers:
+        return
+    g.log.append((events, observation.t))
+    for follower in list(g.followers):
+        own = intents if follower.still_follows() else follower.part(new_core)
+        follower.control = control_after(follower.control, own)
 
 
 def final_distance(state) -> float:
@@ -303,7 +380,7 @@ def run_set(campaign: Campaign, set_index: int, mode: str) -> list[EncounterResu
     """Every configuration on one initial set and mode, with the escape oracle run once for them all."""
     world_config = campaign.world_for(mode)
     verdict = oracle.escapable(world_config, campaign.seed, generate(campaign.seed, set_index, world_config))
-    return [run_encounter(campaign, set_index, mode, name, escapable=verdict) for name in campaign.configurations]
+    return run_encounters(campaign, set_index, mode, campaign.configurations, escapable=verdict)
 
 
 def encounter_header(campaign: Campaign, scenario, mode: str, configuration: str) -> dict:
@@ -377,6 +454,9 @@ def run_campaign(campaign: Campaign, workers: int = 1, progress=None) -> tuple[l
         pool = None
     else:
         chunk = max(1, len(todo) // (workers * 8))
+        if campaign.guardian.tracking.enabled or any(g.tracking.enabled for _, g in campaign.presets):
+            # Loaded here, forked workers start with it (filterpy and scipy: ~0.7 s each, per campaign).
+            importlib.import_module("guardian.tracking.tracker")
         pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign,))
         batches = pool.map(_run_set, todo, chunksize=chunk)
     try:
