@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sim.campaign import CSV_FIELDS, Campaign, csv_row, default_workers, run_set, set_specs, summary_of
+from sim.campaign import Campaign, default_workers, run_set, set_specs
+from sim.campaign_outputs import CSV_FIELDS, csv_row, summary_of
 from sim.metrics import EncounterResult, TableTally
 
 Unit = tuple[int, str]  # (initial set, mode)

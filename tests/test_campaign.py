@@ -8,7 +8,8 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from guardian.cli import main
-from sim.campaign import load_campaign, run_campaign, run_encounter, summary, write_outputs
+from sim.campaign import load_campaign, run_campaign, run_encounter
+from sim.campaign_outputs import summary, write_outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "config/campaigns/paper.toml"

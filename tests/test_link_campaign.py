@@ -6,7 +6,8 @@ import pytest
 from click.testing import CliRunner
 
 from guardian.cli import main
-from sim.campaign import load_campaign, run_campaign, write_csv
+from sim.campaign import load_campaign, run_campaign
+from sim.campaign_outputs import write_csv
 from sim.faults import FaultConfig, FaultCounters
 from sim.link_campaign import run_link_campaign
 

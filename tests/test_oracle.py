@@ -6,7 +6,8 @@ import math
 import numpy as np
 
 from sim import oracle
-from sim.campaign import load_campaign, run_campaign, write_csv
+from sim.campaign import load_campaign, run_campaign
+from sim.campaign_outputs import write_csv
 from sim.config import DroneConfig, HideawayConfig, RoverConfig, WorldConfig
 from sim.scenarios import Scenario
 

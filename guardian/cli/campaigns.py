@@ -44,7 +44,8 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     from tqdm import tqdm
 
     from guardian.plots import plot_campaign, plot_encounter
-    from sim.campaign import load_campaigns, run_encounter, specs, variants_summary, write_trace
+    from sim.campaign import load_campaigns, run_encounter, specs, write_trace
+    from sim.campaign_outputs import variants_summary
     from sim.executors import ExecutorError, open_executor, stream_campaign
     from sim.metrics import PAPER_TABLES, format_efficacy, format_tables
 
@@ -63,7 +64,8 @@ def campaign(config_path: Path, workers: int | None, out: Path, sets: int | None
     plain = len(plans) == 1 and plans[0].variant is None  # a plain campaign: the files as they always were
     csv_names = ["encounters.csv"] if plain else [f"encounters-{plan.variant}.csv" for plan in plans]
     if link:
-        from sim.campaign import default_workers, write_outputs, write_variant_outputs
+        from sim.campaign import default_workers
+        from sim.campaign_outputs import write_outputs, write_variant_outputs
         from sim.link_campaign import run_link_campaign
 
         workers = workers or default_workers()
