@@ -18,7 +18,7 @@ class LatLon(Frozen):
 
 
 class LinkConfig(Frozen):
-    """Who is who on the MAVLink network (DESIGN.md, "MAVLink profile")."""
+    """Who is who on the MAVLink network (docs/design.md, "MAVLink profile")."""
 
     system_id: int = Field(1, ge=1, le=255)  # the vehicle's system id; guardian is one of its components
     component_id: int = Field(191, ge=1, le=255)  # MAV_COMP_ID_ONBOARD_COMPUTER

@@ -1,4 +1,4 @@
-"""The world's parameters, with the paper's names in comments (PAPER_MODEL.md, "Case-study world")."""
+"""The world's parameters, with the paper's names in comments (docs/paper-model.md, "Case-study world")."""
 
 from __future__ import annotations
 
@@ -106,7 +106,7 @@ class SensingConfig(SourceConfig):
 
 
 class ScenarioConfig(Frozen):
-    """Geometry of the seeded initial sets (paper section 5.1; PAPER_MODEL.md)."""
+    """Geometry of the seeded initial sets (paper section 5.1; docs/paper-model.md, "Initial sets")."""
 
     drone_distance_m: Range = Range(min=2.5, max=20.0)
     goal_half_width_m: float = Field(5.0, gt=0)  # goal uniform in +-this square around the origin

@@ -19,7 +19,7 @@ import os
 from collections.abc import Collection
 from dataclasses import dataclass
 
-os.environ.setdefault("MAVLINK20", "1")  # for anyone importing pymavlink.mavutil after us (DESIGN.md)
+os.environ.setdefault("MAVLINK20", "1")  # for pymavlink.mavutil importers after us (docs/design.md, "MAVLink profile")
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""The paper's success criteria and its Tables 2 and 3 (section 5.2; PAPER_MODEL.md).
+"""The paper's success criteria and its Tables 2 and 3 (section 5.2; docs/paper-model.md, "Success criteria").
 
 - strong success: the delivery goal was reached;
 - success (distance increased): among encounters not captured, the final

@@ -13,7 +13,7 @@ aborted upload leaves a half-written mission; here the previous list stays
 until the last item is in.
 
 Items are stored and echoed back exactly as uploaded (MAVSDK puts its first
-waypoint at seq 0, ArduPilot's own tools put home there; see DESIGN.md).
+waypoint at seq 0, ArduPilot's own tools put home there; see docs/design.md, "Missions and home").
 """
 
 from __future__ import annotations

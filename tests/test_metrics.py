@@ -1,4 +1,4 @@
-"""Success criteria counted on a hand-made set of outcomes (PAPER_MODEL.md definitions)."""
+"""Success criteria counted on a hand-made set of outcomes (docs/paper-model.md, "Success criteria")."""
 
 from sim.metrics import EncounterResult, format_tables, tables
 

@@ -1,4 +1,4 @@
-"""Seeded initial sets: geometry as PAPER_MODEL.md states it, and per-set determinism."""
+"""Seeded initial sets: geometry as docs/paper-model.md, "Initial sets", states it, and per-set determinism."""
 
 import math
 

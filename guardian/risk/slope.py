@@ -20,8 +20,8 @@ def _spreads(times: Sequence[float], values: Sequence[float]) -> tuple[float, fl
 def ols_slope(times: Sequence[float], values: Sequence[float]) -> float:
     """Least-squares slope of values against times: sum((t-mu_t)(v-mu_v)) / sum((t-mu_t)^2).
 
-    This is what the authors' code computed (PAPER_MODEL.md, "What the authors' code
-    actually computed"); zero when the times do not spread.
+    This is what the authors' code computed (docs/paper-model.md, "What the authors' code actually computed");
+    zero when the times do not spread.
     """
     co, spread_t, _ = _spreads(times, values)
     return co / spread_t if spread_t else 0.0
@@ -63,8 +63,8 @@ class SlopeWindow:
 
         This is the window the authors' code had when the first real reading
         arrived: the reading was 0 until then. With every slot but one filled the
-        first real sample lands last in a full window (PAPER_MODEL.md, "What the
-        authors' code actually computed"); with fewer, further along in it.
+        first real sample lands last in a full window (docs/paper-model.md, "What the authors' code actually computed");
+        with fewer, further along in it.
         """
         for k in range(self.samples - 1 if count is None else count, 0, -1):
             self.add(before - k * self.period_s, 0.0)
