@@ -24,13 +24,13 @@ from guardian.events import Behaviour
 
 
 class WindowConfig(Frozen):
-    """How a slope factor samples its signal and fits a slope (paper eq. 6)."""
+    """How a slope factor samples its signal and fits a slope (paper eq. 5, and the slopes inside eq. 8 and 10)."""
 
     samples: int = Field(5, ge=2, le=1000)  # five consecutive samples in the paper
     period_s: float = Field(1.0, gt=0)  # one sample per second in the paper
     window: Literal["sliding", "block"] = "sliding"  # block = non-overlapping, as the authors' code
     # "ols": least-squares slope against time (what the authors' code computed);
-    # "as-printed": eq. 6 exactly, dividing by the spread of the values instead of the times.
+    # "as-printed": eq. 5 exactly, dividing by the spread of the values instead of the times.
     slope: Literal["ols", "as-printed"] = "ols"
     # "seconds": t_i in seconds; "sample_index": t_i = 1..n as the paper's mu_t = 3 implies.
     time_axis: Literal["seconds", "sample_index"] = "seconds"

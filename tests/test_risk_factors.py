@@ -17,7 +17,7 @@ def test_ols_slope_of_a_line_is_its_gradient():
 
 
 def test_printed_slope_divides_by_the_spread_of_the_values():
-    # eq. 6 as printed: sum((v - 6)(t - 3)) / sum((v - 6)^2) = 20 / 40
+    # eq. 5 as printed: sum((v - 6)(t - 3)) / sum((v - 6)^2) = 20 / 40
     assert printed_slope([1, 2, 3, 4, 5], [2, 4, 6, 8, 10]) == pytest.approx(0.5)
 
 

@@ -1,4 +1,4 @@
-"""Slopes of a sampled signal over a window of n samples (the paper's eq. 6, 8, 10)."""
+"""Slopes of a sampled signal over a window of n samples (the paper's eq. 5, and the slopes inside eq. 8 and 10)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def ols_slope(times: Sequence[float], values: Sequence[float]) -> float:
 
 
 def printed_slope(times: Sequence[float], values: Sequence[float]) -> float:
-    """The paper's eq. 6 as printed: sum((s-mu_s)(t-mu_t)) / sum((s-mu_s)^2); zero for a flat signal."""
+    """The paper's eq. 5 as printed: sum((s-mu_s)(t-mu_t)) / sum((s-mu_s)^2); zero for a flat signal."""
     co, _, spread_v = _spreads(times, values)
     return co / spread_v if spread_v else 0.0
 
