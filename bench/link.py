@@ -1,6 +1,7 @@
 """Campaigns through the real bytes on a clean and on a faulty link: captures and goals. Last line: JSON.
 
-    python bench/link.py [--sets 30] [--workers 2] [--conditions clean,loss20]   (--sets 150: the paper's count)
+    python bench/link.py [--sets 30] [--workers 2] [--conditions clean,loss20] [--worlds paper]
+                                                                   (--sets 150: the paper's count)
 
 Every encounter is GuardianService against the simulator's autopilot in
 memory (sim/link_campaign.py, what `guardian campaign --link` runs), on two
@@ -74,14 +75,22 @@ def explain(in_process, over_bytes) -> str:
             f"{over_bytes.min_distance_m:.2f} m: quantisation of a close call")
 
 
-def condition_names(text: str) -> list[str]:
-    """--conditions: comma-separated names of CONDITIONS, in the order given, each once."""
-    names = [name.strip() for name in text.split(",") if name.strip()]
-    unknown = [name for name in names if name not in CONDITIONS]
-    if unknown or not names:
-        raise argparse.ArgumentTypeError(f"unknown condition(s) {', '.join(unknown) or '(none given)'}; "
-                                         f"choose from {', '.join(CONDITIONS)}")
-    return list(dict.fromkeys(names))
+def names_of(table: dict, what: str):
+    """An argparse type: comma-separated names of ``table``'s keys, in the order given, each once."""
+
+    def parse(text: str) -> list[str]:
+        names = [name.strip() for name in text.split(",") if name.strip()]
+        unknown = [name for name in names if name not in table]
+        if unknown or not names:
+            raise argparse.ArgumentTypeError(f"unknown {what}(s) {', '.join(unknown) or '(none given)'}; "
+                                             f"choose from {', '.join(table)}")
+        return list(dict.fromkeys(names))
+
+    return parse
+
+
+condition_names = names_of(CONDITIONS, "condition")
+world_names = names_of(WORLDS, "world")
 
 
 def main() -> None:
@@ -91,12 +100,16 @@ def main() -> None:
     parser.add_argument("--conditions", type=condition_names, default=list(CONDITIONS),
                         help=f"comma-separated link conditions to run (default all: {','.join(CONDITIONS)}); "
                              "the clean-link agreement needs clean, the loss target clean and loss20")
+    parser.add_argument("--worlds", type=world_names, default=list(WORLDS),
+                        help=f"comma-separated worlds to run (default all: {','.join(WORLDS)})")
     args = parser.parse_args()
     started = time.perf_counter()
-    report: dict = {"sets": args.sets, "workers": args.workers, "conditions": args.conditions, "worlds": {}}
+    report: dict = {"sets": args.sets, "workers": args.workers, "conditions": args.conditions,
+                    "world_names": args.worlds, "worlds": {}}
     loss_deltas, agree, total, differences = [], 0, 0, []
     print(f"{'world':6} {'condition':22} per configuration: captured goal timeout")
-    for world, (path, configurations) in WORLDS.items():
+    for world in args.worlds:
+        path, configurations = WORLDS[world]
         campaign = replace(load_campaign(ROOT / path, sets=args.sets), modes=("persistent",),
                            configurations=configurations)
         reference, _ = run_campaign(campaign, workers=args.workers)
