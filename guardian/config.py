@@ -394,8 +394,17 @@ class Px4CommandConfig(Frozen):
 
 
 class CommandConfig(Frozen):
-    ack_timeout_s: float = Field(0.5, gt=0)  # as MAVSDK: resend every 0.5 s ...
-    ack_attempts: int = Field(4, ge=1, le=20)  # ... 4 sends, then TIMEOUT
+    # An unacknowledged command is resent after RFC 6298's retransmission timeout, measured on the link's
+    # round trips (guardian/mavlink/commands.py, RetransmitTimer): ack_timeout_s (MAVSDK's 0.5 s) before any
+    # is measured and at most, never under ack_timeout_min_s; after ack_attempts sends, TIMEOUT.
+    ack_timeout_s: float = Field(0.5, gt=0)
+    ack_attempts: int = Field(4, ge=1, le=20)
+    # The floor: two of the service's 0.1 s polls (a resend goes out only on a poll, so a shorter RTO is
+    # late by up to a poll anyway), above an autopilot's answer through a telemetry radio (ArduPilot answers
+    # in its next 50 Hz loop; a SiK radio's round trip is tens of ms), so a resend seldom races an ACK on
+    # its way; a resend that does costs a few bytes, as the commands guardian sends are idempotent.
+    # ack_timeout_min_s = ack_timeout_s: the fixed wait of before.
+    ack_timeout_min_s: float = Field(0.2, gt=0)
     on_failure: Literal["hold", "report"] = "hold"  # a refused or unanswered mode change
     # Decide, log and report (STATUSTEXT, COLLISION) but never command the autopilot: a first run beside a rover.
     advisory: bool = False
@@ -407,6 +416,14 @@ class CommandConfig(Frozen):
     # long: acknowledged but never shown is retried, refused but shown is taken as done.
     mode_evidence_s: float = Field(2.5, gt=0)
     px4: Px4CommandConfig = Px4CommandConfig()
+
+    @model_validator(mode="after")
+    def _timeout_bounds(self) -> CommandConfig:
+        for bound in ("ack_timeout_s", "target_confirm_s"):
+            if self.ack_timeout_min_s > getattr(self, bound):
+                raise ValueError(f"ack_timeout_min_s ({self.ack_timeout_min_s}) must not exceed {bound} "
+                                 f"({getattr(self, bound)}): it is the least a resend waits, {bound} the most")
+        return self
 
 
 class StreamsConfig(Frozen):

@@ -77,7 +77,8 @@ class GuardianService(AutopilotBeliefWiring):
         self.commanding_config = CommandingConfig(
             link.system_id, link.autopilot_component, commands.ack_timeout_s, commands.ack_attempts,
             commands.on_failure, commands.target_confirm_s, commands.mode_evidence_s, beliefs.mode_confirm_s + 1.0,
-            offboard=commands.px4.offboard, setpoint_period_s=1.0 / commands.px4.setpoint_hz)
+            offboard=commands.px4.offboard, setpoint_period_s=1.0 / commands.px4.setpoint_hz,
+            ack_timeout_min_s=commands.ack_timeout_min_s)
         # The command profile fits the autopilot's first HEARTBEAT (guardian/mavlink/profiles/); until then
         # (and for an autopilot none fits) the firmware-neutral commander, which is never handed an intent.
         self.profile: CommandProfile | None = None
@@ -111,6 +112,11 @@ class GuardianService(AutopilotBeliefWiring):
         self.next_heartbeat_at = 0.0
         self.next_collision_at = 0.0
         self.next_home_request_at = 0.0
+        # The first HOME_POSITION request's send, until its ACK: the link's first round trip for the commander's
+        # retransmission timer, before any threat. Only the first (Karn's algorithm, RFC 6298 section 3: the
+        # ACK of a request sent again may be the earlier one's).
+        self.home_asked_at: float | None = None
+        self._home_asked = False
         self.behaviour = self.core.behaviour
         self.last_decision_t = 0.0
         self.last_record_t = float("-inf")
@@ -197,7 +203,11 @@ class GuardianService(AutopilotBeliefWiring):
                 self.rejected["command_ack_for_another_system"] += 1
                 return
             if message.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
-                return  # the service's own HOME_POSITION request: the message itself is the answer
+                # The service's own HOME_POSITION request: the message itself is the answer, the ACK a round trip.
+                if self.home_asked_at is not None:
+                    self.commander.measured_round_trip(now - self.home_asked_at)
+                    self.home_asked_at = None
+                return
             if self.streams is not None and message.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
                 self._send(self.streams.on_ack(message))
                 self._flush_streams(now)
@@ -306,6 +316,8 @@ class GuardianService(AutopilotBeliefWiring):
             self._send([mavlink.MAVLink_command_long_message(
                 self.config.daemon.link.system_id, self.config.daemon.link.autopilot_component,
                 mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)])
+            self.home_asked_at = None if self._home_asked else now
+            self._home_asked = True
             self.next_home_request_at = now + HOME_REQUEST_PERIOD_S
         self._send(self.places.poll(now))
         self._flush_places(now)

@@ -42,6 +42,10 @@ def write(tmp_path, text, name="bad.toml"):
         ("[daemon.commands.px4]\nsetpoint_hz = 2\n", "daemon.commands.px4.setpoint_hz", "greater than 2"),
         ("[daemon.commands.px4]\nsetpoint_hz = 20\n", "daemon.commands.px4.setpoint_hz", "less than or equal to 10"),
         ("[daemon.commands.px4]\nstream = true\n", "daemon.commands.px4.stream", "unknown key"),
+        ("[daemon.commands]\nack_timeout_min_s = 0\n", "daemon.commands.ack_timeout_min_s", "greater than 0"),
+        ("[daemon.commands]\nack_timeout_min_s = 0.6\n", "daemon.commands", "(0.6) must not exceed ack_timeout_s (0.5)"),
+        ("[daemon.commands]\nack_timeout_min_s = 0.4\ntarget_confirm_s = 0.3\n", "daemon.commands", "target_confirm_s (0.3)"),
+        ("[daemon.commands]\nack_timeout_max_s = 1\n", "daemon.commands.ack_timeout_max_s", "unknown key"),
     ],
 )
 def test_guardian_config_errors_name_file_key_and_reason(tmp_path, text, key, reason):

@@ -144,7 +144,8 @@ def test_offboard_temporarily_rejected_stops_the_stream_and_falls_back_as_config
     c.on_ack(ack(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_RESULT_TEMPORARILY_REJECTED), 0.05)  # e.g. disarmed
     assert c.records[-1].ack == "TEMPORARILY_REJECTED"
     out = [m for _, m in polled(c, 0.1, 3.0)]  # the heartbeats still show Mission: the refusal stands
-    assert mode_changes(out) == fallback
+    # One fallback, Hold (resent unanswered after the RTO the refusal's quick ACK measured: 0.2 s, not 0.5)
+    assert list(dict.fromkeys(mode_changes(out))) == fallback
     assert len(setpoints(out)) <= 12  # streamed only while the refusal was being settled (2.5 s) ...
     assert setpoints([m for _, m in polled(c, 3.1, 5.0)]) == []  # ... then stopped
 

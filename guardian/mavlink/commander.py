@@ -8,13 +8,18 @@ still owns the mode (a person's change is left alone and said), and DO_GRIPPER.
 What one command is (its step, record, settings, whose ACK counts) is
 ``guardian/mavlink/commands.py``'s.
 
-Every COMMAND_LONG / COMMAND_INT waits for its COMMAND_ACK: resent every
-``ack_timeout_s`` with the confirmation field counting up (the MAVLink command
-protocol), and after ``ack_attempts`` sends it is reported as TIMEOUT. Only an
-ACK for the command in flight counts; the service drops ACKs addressed to
-another system or component first (:func:`ack_addressed_to`, as MAVSDK's
-``MavlinkCommandSender::receive_command_ack``). Any result but ACCEPTED (and
-IN_PROGRESS, which waits) is a refusal: TEMPORARILY_REJECTED too.
+Every COMMAND_LONG / COMMAND_INT waits for its COMMAND_ACK: resent with the
+confirmation field counting up (the MAVLink command protocol), and after
+``ack_attempts`` sends it is reported as TIMEOUT. How long each send waits is
+RFC 6298's retransmission timeout (:class:`RetransmitTimer`), measured on the
+link's own round trips: ``ack_timeout_s`` before any is measured and at most,
+``ack_timeout_min_s`` at least, doubled on each of the command's timeouts. The
+last send always waits the whole ``ack_timeout_s``: a command is given up only
+once its last send has gone unanswered as long as before, and never later than
+before. Only an ACK for the command in flight counts; the service drops ACKs
+addressed to another system or component first (:func:`ack_addressed_to`, as
+MAVSDK's ``MavlinkCommandSender::receive_command_ack``). Any result but
+ACCEPTED (and IN_PROGRESS, which waits) is a refusal: TEMPORARILY_REJECTED too.
 
 An ACK is a claim, and anyone can forge one, so a mode change is settled by
 the autopilot's HEARTBEATs (the mode belief, fed in through ``on_status``):
@@ -26,11 +31,13 @@ hand-back waits, for at most ``mode_hold_s``: a person may be taking over.
 
 A target is confirmed by the autopilot's POSITION_TARGET_GLOBAL_INT (the
 destination its mode is driving to) while the profile's ``DRIVE_MODE`` is
-shown: a target not echoed within ``target_confirm_s`` is sent again,
-``ack_attempts`` times; after that the behaviour is reported and sent afresh
-(``retry``: the service resets the core's navigation), never silently lost. A
-speed the autopilot refused before the target arrived is sent again once the
-target is confirmed.
+shown: a target not echoed in time is sent again, ``ack_attempts`` times (the
+wait as for an ACK, on its own timer measured from a send to its echo:
+``target_confirm_s`` before any echo and at most; the echo comes in a stream,
+at 2 Hz from Rover, so the measured wait keeps the stream's period and more);
+after that the behaviour is reported and sent afresh (``retry``: the service
+resets the core's navigation), never silently lost. A speed the autopilot
+refused before the target arrived is sent again once the target is confirmed.
 """
 
 from __future__ import annotations
@@ -44,8 +51,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from guardian.events import GoTo, Hold, Intent, ReleaseParcel, ResumeTask, Vec2
 from guardian.mavlink.codec import AutopilotStatus
-from guardian.mavlink.commands import (ACK_NAMES, CommandingConfig, CommandRecord, ModeRequest, Step, ack_addressed_to,
-                                       command_long)
+from guardian.mavlink.commands import (ACK_NAMES, CommandingConfig, CommandRecord, ModeRequest, RetransmitTimer, Step,
+                                       ack_addressed_to, command_long)
 from guardian.mavlink.units import Geodetic
 
 GRIPPER_RELEASE = 0  # GRIPPER_ACTIONS.GRIPPER_ACTION_RELEASE
@@ -91,6 +98,15 @@ class Commander:
     _group: int = 0
     _not_applied: int = 0  # acknowledged mode changes in a row the heartbeats never showed
     _said: set[str] = field(default_factory=set)
+    # RFC 6298 retransmission timers: one for COMMAND_ACKs, one for targets' echoes (a 2 Hz stream's round trip).
+    ack_timer: RetransmitTimer = field(init=False)
+    confirm_timer: RetransmitTimer = field(init=False)
+
+    def __post_init__(self) -> None:
+        config = self.config
+        self.ack_timer = RetransmitTimer(config.ack_timeout_s, min(config.ack_timeout_min_s, config.ack_timeout_s))
+        self.confirm_timer = RetransmitTimer(config.target_confirm_s,
+                                             min(config.ack_timeout_min_s, config.target_confirm_s))
 
     # ----------------------------------------------------------- intents
 
@@ -254,6 +270,8 @@ class Commander:
             return
         if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
             return
+        if step.record.attempts == 1:  # Karn's algorithm (RFC 6298 section 3): never a resent command's round trip
+            self.ack_timer.sample(now - step.sent_at)
         self._resolve(step, ACK_NAMES.get(ack.result, str(ack.result)), now)
         if step.mode is not None:
             self._mode_answered(step, ack.result == mavlink.MAV_RESULT_ACCEPTED, now, unanswered=False)
@@ -283,6 +301,8 @@ class Commander:
         if step is None or not (abs(feedback.lat_int - step.target[0]) <= TARGET_MATCH_DEGE7
                                 and abs(feedback.lon_int - step.target[1]) <= TARGET_MATCH_DEGE7):
             return
+        if step.record.attempts == 1:  # Karn's algorithm, as for an ACK
+            self.confirm_timer.sample(now - step.sent_at)
         step.record.confirmed_t = now
         self.target_pending = None
         if self.speed_after_target is not None:
@@ -292,10 +312,16 @@ class Commander:
             self.speed_set = speed
             self._pump(now)
 
+    def measured_round_trip(self, rtt: float) -> None:
+        """A round trip the service measured to the same autopilot's COMMAND_ACK for a command of its own
+        (its HOME_POSITION request, sent once): the path the commander's commands take, before any threat."""
+        self.ack_timer.sample(rtt)
+
     def poll(self, now: float) -> None:
         self._settle_mode(now)
         step = self.inflight
-        if step is not None and now - step.sent_at >= self.config.ack_timeout_s - 1e-9:
+        if step is not None and now - step.sent_at >= self._ack_wait(step) - 1e-9:
+            step.ack_wait_s = self.ack_timer.backed_off(step.ack_wait_s)  # RFC 6298 5.5
             if step.record.attempts >= self.config.ack_attempts:
                 self._resolve(step, "TIMEOUT", now)
                 if step.mode is not None:
@@ -348,14 +374,15 @@ class Commander:
         # In the drive mode as the HEARTBEATs show it, or as the autopilot acknowledged it (they come at 1 Hz
         # and are lost too: a lost first target must not wait for them while the rover stands in GUIDED).
         in_drive_mode = self.DRIVE_MODE in (self.autopilot_mode, self.owned_mode)
-        if (step is None or now - step.sent_at < self.config.target_confirm_s - 1e-9 or self.overridden
-                or not in_drive_mode or self.mode_unsettled_since is not None):
+        if (step is None or now - step.sent_at < self._confirm_wait(step) - 1e-9
+                or self.overridden or not in_drive_mode or self.mode_unsettled_since is not None):
             return
         if step.record.attempts < self.config.ack_attempts:
             if step.command_id is not None:  # a target sent as a command (PX4's reposition): one in flight at a time
                 if self.inflight is not None:
                     return
                 self.inflight = step
+            step.echo_wait_s = self.confirm_timer.backed_off(step.echo_wait_s)  # RFC 6298 5.5
             self._send(step, now)
             return
         self.target_pending = None
@@ -367,6 +394,15 @@ class Commander:
         self.notices.append(f"{step.label} not confirmed after {step.record.attempts} sends; sending it afresh")
         self.speed_set = self.target_set = None
         self.retry = f"{step.label} not confirmed"
+
+    def _ack_wait(self, step: Step) -> float:
+        """How long a send waits for its ACK: the RTO, but the last send the whole ack_timeout_s, as before."""
+        return self.config.ack_timeout_s if step.record.attempts >= self.config.ack_attempts else step.ack_wait_s
+
+    def _confirm_wait(self, step: Step) -> float:
+        """How long a target waits for its echo: the RTO, but the last send the whole target_confirm_s, as before."""
+        last = step.record.attempts >= self.config.ack_attempts
+        return self.config.target_confirm_s if last else step.echo_wait_s
 
     def _say_once(self, text: str) -> None:
         if text not in self._said:
@@ -444,6 +480,8 @@ class Commander:
         self.outgoing.append(step.build(step.record.attempts))
         step.record.attempts += 1
         step.sent_at = now
+        if step.ack_wait_s is None:  # its first send: the RTO as measured so far (RFC 6298 5.1)
+            step.ack_wait_s, step.echo_wait_s = self.ack_timer.rto, self.confirm_timer.rto
 
     def take_outgoing(self) -> list:
         out, self.outgoing = self.outgoing, []

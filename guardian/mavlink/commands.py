@@ -1,5 +1,5 @@
 """What one command to the autopilot is, sans-I/O: the step to send, its record, a mode change under way, the
-commanding settings, and whose COMMAND_ACK counts.
+commanding settings, whose COMMAND_ACK counts, and how long to wait for it (:class:`RetransmitTimer`).
 
 The commander (``guardian/mavlink/commander.py``) orders, sends, retries and
 settles these; the command profiles (``guardian/mavlink/profiles/``) build them.
@@ -9,10 +9,12 @@ Nothing here imports either, so the import graph runs one way.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from guardian.polling import POLL_PERIOD_US
 
 ACK_NAMES = {
     mavlink.MAV_RESULT_ACCEPTED: "ACCEPTED",
@@ -59,6 +61,10 @@ class Step:
     group: int = 0  # steps queued by one intent; a failed mode change drops the rest of its group
     record: CommandRecord | None = None
     sent_at: float | None = None
+    # How long its last send waits for its COMMAND_ACK and for its echo (a target): the RTO at its first
+    # send, doubled on each of its timeouts (RetransmitTimer.backed_off).
+    ack_wait_s: float | None = None
+    echo_wait_s: float | None = None
 
 
 @dataclass
@@ -75,7 +81,7 @@ class ModeRequest:
 class CommandingConfig:
     target_system: int = 1
     target_component: int = 1
-    ack_timeout_s: float = 0.5
+    ack_timeout_s: float = 0.5  # the first wait for an ACK, and the longest (RetransmitTimer)
     ack_attempts: int = 4
     on_failure: Literal["hold", "report"] = "hold"
     target_confirm_s: float = 1.0
@@ -83,6 +89,66 @@ class CommandingConfig:
     mode_hold_s: float = 3.0  # the hand-back waits at most this long while the mode belief is unsettled
     offboard: bool = False  # PX4: GoTo behaviours in Offboard, with a setpoint stream (daemon.commands.px4)
     setpoint_period_s: float = 0.2  # ... one setpoint this often while guardian owns Offboard
+    ack_timeout_min_s: float = 0.2  # the shortest wait for an ACK or a target's echo (RetransmitTimer)
+
+
+#: RFC 6298 section 2: the gains of SRTT and RTTVAR, and RTTVAR's weight in the RTO.
+RTT_ALPHA, RTT_BETA, RTT_K = 1 / 8, 1 / 4, 4
+#: RFC 6298's clock granularity G: the service's timer fires once a poll period (guardian/polling.py), so a
+#: resend is due up to one poll late whatever the RTO says.
+RTT_GRANULARITY_S = POLL_PERIOD_US / 1e6
+
+
+@dataclass
+class RetransmitTimer:
+    """How long to wait for an answer before sending again: RFC 6298's retransmission timeout, bounded.
+
+    Round trips are measured on the service's clock (the ``now`` of the calls, never a clock read) from a
+    send to its answer: a COMMAND_ACK, or a target's echo in POSITION_TARGET_GLOBAL_INT. As RFC 6298:
+    before any sample the RTO is the configured wait (2.1); the first sample R sets SRTT = R,
+    RTTVAR = R/2 (2.2), later ones RTTVAR = 3/4 RTTVAR + 1/4 |SRTT - R|, then SRTT = 7/8 SRTT + 1/8 R
+    (2.3); RTO = SRTT + max(G, 4 RTTVAR). Karn's algorithm (section 3): the caller samples only answers
+    to a first send, as an answer to a resend may be the first send's, late. Each timeout of a command
+    doubles its wait (5.5, :meth:`backed_off`).
+
+    Two departures from RFC 6298, both for a link that loses packets to radio noise rather than to queues,
+    where a command is a few dozen bytes beside 10 Hz telemetry:
+
+    - The RTO stays within [``min_s``, ``max_s``] (RFC 6298: a 1 s floor, 2.4; a ceiling of at least 60 s,
+      2.5), ``max_s`` being the wait that was fixed before, so backoff never waits longer than that. TCP
+      backs off to keep a congested network from collapse; here a threat response must get through, or be
+      known lost and fallen back from, within the ``ack_attempts`` x ``ack_timeout_s`` it always had.
+    - The backoff is the command's own: the next command starts from the measured RTO again, not from the
+      backed-off one (5.5-5.7, which Karn's algorithm relies on for an RTT grown beyond the RTO). At 20 %
+      loss one command in three loses its send or its ACK, and a threat response right after a lost one
+      must not wait the longer for it. An RTT grown beyond the RTO costs duplicate sends, not time: the
+      ACK of any send settles the command, and the last send waits the whole ``max_s`` as before.
+    """
+
+    max_s: float  # the RTO before any sample (RFC 6298 2.1) and its upper bound
+    min_s: float
+    srtt: float | None = None
+    rttvar: float | None = None
+    rto: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.rto = self.max_s
+
+    def sample(self, rtt: float) -> None:
+        """A round trip to a first send's answer (Karn: never one to a resend)."""
+        if self.srtt is None or self.rttvar is None:
+            self.srtt, self.rttvar = rtt, rtt / 2
+        else:  # RTTVAR first, with the SRTT before this sample (RFC 6298 2.3)
+            self.rttvar = (1 - RTT_BETA) * self.rttvar + RTT_BETA * abs(self.srtt - rtt)
+            self.srtt = (1 - RTT_ALPHA) * self.srtt + RTT_ALPHA * rtt
+        self.rto = self._bounded(self.srtt + max(RTT_GRANULARITY_S, RTT_K * self.rttvar))
+
+    def backed_off(self, wait: float) -> float:
+        """The wait after a timeout of a send that waited ``wait``: twice as long, within the bounds (RFC 6298 5.5)."""
+        return self._bounded(2 * wait)
+
+    def _bounded(self, rto: float) -> float:
+        return min(self.max_s, max(self.min_s, rto))
 
 
 def command_long(config: CommandingConfig, command: int, *params: float) -> Callable[[int], object]:
@@ -97,4 +163,5 @@ def command_long(config: CommandingConfig, command: int, *params: float) -> Call
     return build
 
 
-__all__ = ["ACK_NAMES", "CommandRecord", "CommandingConfig", "ModeRequest", "Step", "ack_addressed_to", "command_long"]
+__all__ = ["ACK_NAMES", "CommandRecord", "CommandingConfig", "ModeRequest", "RetransmitTimer", "Step",
+           "ack_addressed_to", "command_long"]

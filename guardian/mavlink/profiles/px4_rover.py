@@ -190,6 +190,7 @@ class Px4RoverCommander(Commander):
     FEEDBACK_HINT: ClassVar[str] = "PX4: POSITION_TARGET_GLOBAL_INT is in the onboard MAVLink mode's streams"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         self.setpoints = SetpointStream(self.config.setpoint_period_s, self._setpoint)
         if self.config.offboard:
             self.DRIVE_MODE = Px4Mode.OFFBOARD  # the mode a drive is judged in (a refused or unapplied one is retried)
