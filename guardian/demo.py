@@ -175,12 +175,17 @@ def mission_loaded(decisions: Path) -> bool:
 MISSION_MODE = {"ardupilot": (1, 10, 0), "px4": (1, 4, 4)}
 
 
-def start_delivery(port: int, timeout: float = 10.0, firmware: str = "ardupilot") -> None:
-    """As the operator's ground station: arm the rover and start its mission, each confirmed by its ACK."""
+def start_delivery(port: int, timeout: float = 10.0, firmware: str = "ardupilot", key: bytes | None = None) -> None:
+    """As the operator's ground station: arm the rover and start its mission, each confirmed by its ACK.
+    ``key``: the link is signed (a ``guardian sim --signing-key`` refuses unsigned commands)."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
+    from guardian.mavlink.signing import signing_timestamp
+
     link = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=OPERATOR_SYSTEM, source_component=190)
+    if key is not None:
+        link.setup_signing(key, sign_outgoing=True, initial_timestamp=signing_timestamp(time.time()))
     try:
         deadline = time.monotonic() + timeout
         while True:

@@ -30,6 +30,7 @@ class ReplayResult:
     skipped: list[Skipped] = field(default_factory=list)
     messages: int = 0
     commands: list[dict] = field(default_factory=list)
+    rejected: dict[str, int] = field(default_factory=dict)  # what was refused, by reason, as the daemon's "stopped"
 
     def behaviours(self) -> list[tuple[float, str]]:
         """Each behaviour change as (autopilot time, behaviour)."""
@@ -88,6 +89,7 @@ def replay(data: bytes, config: GuardianConfig, seed: int = 0) -> ReplayResult:
         result.records.extend(service.take_records())
     result.skipped = reader.skipped
     result.commands = service.command_summary()
+    result.rejected = dict(service.decoder.rejected) | dict(service.core.rejected)
     return result
 
 

@@ -107,6 +107,29 @@ def test_battery_status_becomes_the_source_only_once_it_streams():
     assert battery.pct == 79.0
 
 
+def test_a_forged_reading_that_makes_battery_status_stream_does_not_take_over_the_level():
+    """Live, at start-up (tests/integration/test_forged_live.py): the third BATTERY_STATUS, the one that made it
+    the streaming source while SYS_STATUS did not stream yet, was forged at 0 % and adopted as the switch-over's
+    level; the genuine 100 % was then a jump, refused for confirm_s."""
+    battery = BatteryBelief(confirm_s=5.0)
+    for source, t in [("SYS_STATUS", 0.0), ("BATTERY_STATUS", 0.0), ("SYS_STATUS", 0.5), ("SYS_STATUS", 1.0),
+                      ("BATTERY_STATUS", 1.0), ("SYS_STATUS", 1.49)]:  # SYS_STATUS: 1.49 s, not streaming yet
+        battery.observe(source, 100.0, t)
+    battery.observe("BATTERY_STATUS", 0.0, 1.7)  # forged: BATTERY_STATUS streams from this reading on
+    assert battery.source(1.7) == "BATTERY_STATUS"
+    assert battery.pct == 100.0 and battery.rejected["battery_jump_unconfirmed"] == 1
+    battery.observe("BATTERY_STATUS", 100.0, 2.0)  # the autopilot's: the switch-over, at its level
+    assert battery.pct == 100.0 and battery.pct_source == "BATTERY_STATUS" and battery.take_reports() == []
+
+
+def test_a_streaming_battery_status_still_overrules_a_level_read_from_a_message_that_does_not_stream():
+    battery = BatteryBelief(confirm_s=5.0)
+    battery.observe("SYS_STATUS", 0.0, 0.0)  # the first reading of all, forged: nothing to judge it by
+    for k in range(4):
+        battery.observe("BATTERY_STATUS", 100.0, 0.1 + 0.6 * k)
+    assert battery.source(1.9) == "BATTERY_STATUS" and battery.pct == 100.0
+
+
 def test_the_beliefs_settings_refuse_an_unknown_key_and_a_nonsense_value_by_name():
     from guardian.config import ConfigError, GuardianConfig, validate
 

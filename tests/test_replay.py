@@ -49,6 +49,16 @@ def test_replay_with_the_recording_configuration_reproduces_the_decisions():
     assert decisions == [r for r in live if r["kind"] == "decision"]
 
 
+def test_replay_counts_what_guardian_refused_by_reason_as_the_daemon_does():
+    entries, _ = record_session()
+    copter = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                               0, 0, 4, 3)
+    forged = bytes(copter.pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=1)))
+    assert replay(tlog_bytes(entries), CONFIG).rejected.get("heartbeat_from_another_identity", 0) == 0
+    attacked = replay(tlog_bytes([*entries, (entries[-1][0] + 1000, forged)]), CONFIG)
+    assert attacked.rejected["heartbeat_from_another_identity"] == 1
+
+
 def test_another_configuration_reports_where_decisions_differ():
     entries, live = record_session()
     calm = GuardianConfig.model_validate(

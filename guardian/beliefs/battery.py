@@ -9,7 +9,10 @@ BATTERY_STATUS at 0 % meant a permanent flee with no threat.
 Now the source is the message the autopilot actually *streams*: BATTERY_STATUS
 (id 0) once it has come ``SOURCE_READINGS`` times over ``SOURCE_SPAN_S`` with no
 gap longer than ``SOURCE_TIMEOUT_S``, else SYS_STATUS likewise; readings of the
-other message are not used. Until either streams, any reading may serve. A
+other message are not used. Until either streams, any reading may serve; once one
+does, it overrules a level read from a message that does not, but only with a reading
+that agrees with its own last one (the reading that completes a stream may be forged:
+live, a BATTERY_STATUS at 0 % did so at start-up and was believed). A
 level further from the believed one than a battery can drain (``MAX_STEP_PCT``
 plus ``MAX_RATE_PCT_S`` for each second since) is refused, and held as a
 candidate: believed once readings near it have come for ``confirm_s`` with none
@@ -37,6 +40,8 @@ class _Stream:
     first_at: float
     last_at: float
     readings: int = 1
+    pct: float = 0.0  # its latest reading
+    previous: tuple[float, float] | None = None  # (level, time) of the one before
 
 
 class BatteryBelief(Belief):
@@ -53,6 +58,7 @@ class BatteryBelief(Belief):
         Transition("STEADY", "reading", None, "JUMP", "start_candidate", refuse="battery_jump_unconfirmed"),
         Transition("JUMP", "reading", "from_other_source", "JUMP"),
         Transition("JUMP", "reading", "plausible", "STEADY", "adopt"),
+        Transition("JUMP", "reading", "overrules_unstreamed", "STEADY", "adopt"),
         Transition("JUMP", "reading", "candidate_confirmed", "STEADY", "adopt_candidate"),
         Transition("JUMP", "reading", "near_candidate", "JUMP", "count_candidate", refuse="battery_jump_unconfirmed"),
         Transition("JUMP", "reading", None, "JUMP", "start_candidate", refuse="battery_jump_unconfirmed"),
@@ -72,9 +78,10 @@ class BatteryBelief(Belief):
     def observe(self, source: str, pct: float, now: float) -> None:
         stream = self.streams.get(source)
         if stream is None or now - stream.last_at > SOURCE_TIMEOUT_S:
-            self.streams[source] = _Stream(now, now)
+            self.streams[source] = _Stream(now, now, pct=pct)
         else:
-            stream.last_at, stream.readings = now, stream.readings + 1
+            stream.previous = (stream.pct, stream.last_at)
+            stream.last_at, stream.readings, stream.pct = now, stream.readings + 1, pct
         self.fire("reading", source, pct, now)
 
     def source(self, now: float) -> str | None:
@@ -95,13 +102,17 @@ class BatteryBelief(Belief):
         return truth is not None and source != truth
 
     def plausible(self, source: str, pct: float, now: float) -> bool:
-        return abs(pct - self.pct) <= MAX_STEP_PCT + MAX_RATE_PCT_S * (now - self.pct_at)
+        return _drains_to(self.pct, self.pct_at, pct, now)
 
     def overrules_unstreamed(self, source: str, pct: float, now: float) -> bool:
-        return self.source(now) == source and not self._streaming(self.pct_source, now)
+        """The source streams and the believed level does not come from one; the reading agrees with its own
+        stream's last (one forged reading can be what makes the source stream: it does not carry the switch)."""
+        previous = self.streams[source].previous
+        return (self.source(now) == source and not self._streaming(self.pct_source, now)
+                and previous is not None and _drains_to(*previous, pct, now))
 
     def near_candidate(self, source: str, pct: float, now: float) -> bool:
-        return abs(pct - self.candidate) <= MAX_STEP_PCT + MAX_RATE_PCT_S * (now - self.candidate_since)
+        return _drains_to(self.candidate, self.candidate_since, pct, now)
 
     def candidate_confirmed(self, source: str, pct: float, now: float) -> bool:
         return (self.near_candidate(source, pct, now) and self.candidate_readings + 1 >= CANDIDATE_READINGS
@@ -120,6 +131,11 @@ class BatteryBelief(Belief):
     def adopt_candidate(self, source: str, pct: float, now: float) -> None:
         self.report("jumped", old=self.pct, new=pct, link_t=now)
         self.adopt(source, pct, now)
+
+
+def _drains_to(level: float, at: float, pct: float, now: float) -> bool:
+    """Whether a battery at ``level`` at ``at`` can read ``pct`` at ``now``."""
+    return abs(pct - level) <= MAX_STEP_PCT + MAX_RATE_PCT_S * (now - at)
 
 
 __all__ = ["BatteryBelief"]
