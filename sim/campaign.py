@@ -12,8 +12,11 @@ import importlib
 import math
 import os
 import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import closing
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -420,17 +423,33 @@ def write_trace(records: list[dict], path: Path) -> None:
 
 # ------------------------------------------------------------------ running
 
-_WORKER_CAMPAIGN: Campaign | None = None
+_WORKER_ARGS: tuple | None = None  # per worker process: what map_sets gave every call
 
 
-def _init_worker(campaign: Campaign) -> None:
-    global _WORKER_CAMPAIGN
-    _WORKER_CAMPAIGN = campaign
+def _init_worker(*args: Any) -> None:
+    global _WORKER_ARGS
+    _WORKER_ARGS = args
 
 
-def _run_set(spec: tuple[int, str]) -> list[EncounterResult]:
-    assert _WORKER_CAMPAIGN is not None
-    return run_set(_WORKER_CAMPAIGN, *spec)
+def _run_in_worker(run: Callable[..., Any], spec: tuple[int, str]) -> Any:
+    assert _WORKER_ARGS is not None
+    return run(*_WORKER_ARGS, *spec)
+
+
+def map_sets(run: Callable[..., Any], args: tuple, todo: list[tuple[int, str]], workers: int) -> Iterator[Any]:
+    """``run(*args, set_index, mode)`` for each (set, mode) of ``todo``, in that order: in this process for
+    one worker, else in a process pool whose workers get ``args`` once (a campaign pickles to kilobytes, a
+    spec to bytes). ``run`` is a module-level function, so that it pickles; the pool is shut down however
+    the caller stops (close the iterator, e.g. with contextlib.closing)."""
+    if workers <= 1:
+        for spec in todo:
+            yield run(*args, *spec)
+        return
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=args)
+    try:
+        yield from pool.map(partial(_run_in_worker, run), todo, chunksize=max(1, len(todo) // (workers * 8)))
+    finally:
+        pool.shutdown(cancel_futures=True)
 
 
 def specs(campaign: Campaign) -> list[tuple[int, str, str]]:
@@ -447,24 +466,14 @@ def run_campaign(campaign: Campaign, workers: int = 1, progress=None) -> tuple[l
     todo = set_specs(campaign)
     started = time.perf_counter()
     results: list[EncounterResult] = []
-    if workers <= 1:
-        batches = (run_set(campaign, *spec) for spec in todo)
-        pool = None
-    else:
-        chunk = max(1, len(todo) // (workers * 8))
-        if campaign.guardian.tracking.enabled or any(g.tracking.enabled for _, g in campaign.presets):
-            # Loaded here, forked workers start with it (filterpy and scipy: ~0.7 s each, per campaign).
-            importlib.import_module("guardian.tracking.tracker")
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign,))
-        batches = pool.map(_run_set, todo, chunksize=chunk)
-    try:
+    if workers > 1 and (campaign.guardian.tracking.enabled or any(g.tracking.enabled for _, g in campaign.presets)):
+        # Loaded here, forked workers start with it (filterpy and scipy: ~0.7 s each, per campaign).
+        importlib.import_module("guardian.tracking.tracker")
+    with closing(map_sets(run_set, (campaign,), todo, workers)) as batches:
         for batch in batches:
             results.extend(batch)
             if progress:
                 progress(len(batch))
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
     return results, time.perf_counter() - started
 
 

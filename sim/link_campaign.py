@@ -19,13 +19,13 @@ round trip (and are re-sent until confirmed) before the rover obeys.
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
+from contextlib import closing
 
 import numpy as np
 
 from sim.ardupilot_rover import RoverMode  # the simulator's own copy of the firmware's numbers
 from sim import oracle
-from sim.campaign import Campaign, encounter_result, set_specs
+from sim.campaign import Campaign, encounter_result, map_sets, set_specs
 from sim.faults import FaultConfig, FaultCounters
 from sim.guardian_pair import GuardianSimPair, PairError
 from sim.link import mavlink
@@ -100,19 +100,6 @@ def run_link_set(campaign: Campaign, set_index: int, mode: str, faults: FaultCon
             for name in campaign.configurations]
 
 
-_WORKER: tuple[Campaign, FaultConfig] | None = None
-
-
-def _init_worker(campaign: Campaign, faults: FaultConfig) -> None:
-    global _WORKER
-    _WORKER = (campaign, faults)
-
-
-def _run_set(spec: tuple[int, str]) -> tuple[list[EncounterResult], dict[str, int]]:
-    assert _WORKER is not None
-    return _run_one(_WORKER[0], spec, _WORKER[1])
-
-
 def run_link_campaign(
     campaign: Campaign, faults: FaultConfig = FaultConfig(), workers: int = 1, progress=None,
     counters: FaultCounters | None = None,
@@ -124,13 +111,7 @@ def run_link_campaign(
     todo = set_specs(campaign)
     started = time.perf_counter()
     results: list[EncounterResult] = []
-    pool = None
-    if workers <= 1:
-        batches = (_run_one(campaign, spec, faults) for spec in todo)
-    else:
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(campaign, faults))
-        batches = pool.map(_run_set, todo, chunksize=max(1, len(todo) // (workers * 8)))
-    try:
+    with closing(map_sets(_run_one, (campaign, faults), todo, workers)) as batches:
         for batch, met in batches:
             results.extend(batch)
             if counters is not None:
@@ -138,15 +119,13 @@ def run_link_campaign(
                     setattr(counters, name, getattr(counters, name) + value)
             if progress:
                 progress(len(batch))
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
     return results, time.perf_counter() - started
 
 
-def _run_one(campaign: Campaign, spec: tuple[int, str], faults: FaultConfig):
+def _run_one(campaign: Campaign, faults: FaultConfig, set_index: int, mode: str):
+    """One set's encounters over the bytes, and the faults they met (a worker's counters are its own)."""
     counters = FaultCounters()
-    return run_link_set(campaign, *spec, faults, counters), counters.as_dict()
+    return run_link_set(campaign, set_index, mode, faults, counters), counters.as_dict()
 
 
 __all__ = ["LINK_KEY", "PairError", "link_seed", "run_link_campaign", "run_link_encounter",
