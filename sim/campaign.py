@@ -307,14 +307,18 @@ def run_encounters(
                         events = telemetry(observation)
                     _decide(g, state, observation, events, new_core)
             for part_rng, part in parted(sharing, rng):
-                step = world.step(state, part[0].control, part_rng)
+                if all(g.passive for g in part):  # nobody will read what the rover is told: the state alone
+                    new_state, new_observation = world.advance(state, part[0].control, part_rng), None
+                else:
+                    step = world.step(state, part[0].control, part_rng)
+                    new_state, new_observation = step.state, step.observation
                 for g in part:
                     if g.control.release_parcel:
                         g.control = RoverControl(g.control.mode, g.control.target, g.control.speed_mps)
-                if not (step.terminated or step.truncated):
-                    going_on.append((step.state, step.observation, part_rng, part))
+                if new_state.outcome is None:  # neither terminated (goal, captured) nor truncated (time limit)
+                    going_on.append((new_state, new_observation, part_rng, part))
                     continue
-                end = step.state
+                end = new_state
                 for g in part:
                     if g.leader is None:
                         g.core.end(end.t)  # a leader's trigger ends its followers' too

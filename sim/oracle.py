@@ -95,8 +95,7 @@ def survives(world: World, state: WorldState, target: tuple[float, float], is_fa
             return True
         if is_far and _outruns_every_drone(world, state, target, speed):
             return True
-        step = world.step(state, control, rng)
-        state = step.state
+        state = world.advance(state, control, rng)
         if state.outcome is not None:
             return state.outcome != "captured"
 
@@ -106,7 +105,7 @@ def first_reading_state(world: World, scenario: Scenario, rng: np.random.Generat
     state, _ = world.initial(scenario, rng)
     control = RoverControl()
     while not state.readings and state.outcome is None:
-        state = world.step(state, control, rng).state
+        state = world.advance(state, control, rng)
     return state
 
 

@@ -143,6 +143,17 @@ class World:
         )
 
     def step(self, state: WorldState, control: RoverControl, rng: np.random.Generator, dt: float | None = None) -> Step:
+        new_state = self.advance(state, control, rng, dt)
+        outcome = new_state.outcome
+        return Step(new_state, self.observe(new_state), outcome == "goal" or outcome == "captured",
+                    outcome == "timeout")
+
+    def advance(
+        self, state: WorldState, control: RoverControl, rng: np.random.Generator, dt: float | None = None,
+    ) -> WorldState:
+        """step()'s new state alone, for callers that read no observation (the escape oracle, a world only
+        passive configurations share): the same state and the same draws, without building what the rover
+        would be told."""
         if state.outcome is not None:
             raise ValueError(f"the encounter is over ({state.outcome}); start a new one with initial()")
         dt = self.config.dt_s if dt is None else dt
@@ -198,12 +209,10 @@ class World:
         sensing, readings = self._sense(state.sensing, t, new_rover, new_drones, scenario, rng, dt)
         # Positional, in the field order (t, scenario, rover, drones, control, parcel, drone_wants_parcel,
         # parcel_taken, min_distance_m, outcome, sensing, readings): keywords cost more, every step.
-        new_state = WorldState(
+        return WorldState(
             t, scenario, new_rover, new_drones, control, parcel, wants_parcel, parcel_taken,
             approach_min if approach_min < state.min_distance_m else state.min_distance_m, outcome, sensing, readings,
         )
-        return Step(new_state, self.observe(new_state), outcome == "goal" or outcome == "captured",
-                    outcome == "timeout")
 
     def _rover_goal(self, state: WorldState, control: RoverControl) -> tuple[tuple[float, float] | None, float]:
         rover = self.config.rover

@@ -148,3 +148,22 @@ def test_first_reading_time_hides_the_drone():
     assert observation.threat_position is None
     steps = run(world, state, RoverControl("hold"), 1.0)
     assert steps[-1].observation.threat_position is not None
+
+
+def test_advance_is_step_without_the_observation_draw_for_draw():
+    # Noisy, lossy, delayed sensing draws from the generator every step: advance must draw the same.
+    config = WorldConfig.model_validate({"sensing": {"position_sigma_m": 0.5, "dropout": 0.2, "latency_s": 0.2}})
+    world = World(config)
+    sc = scenario(drone=(6.0, 6.0), goal=(30.0, 0.0), hover=1.0)
+    stepped_rng, advanced_rng = np.random.default_rng(11), np.random.default_rng(11)
+    stepped, _ = world.initial(sc, stepped_rng)
+    advanced, _ = world.initial(sc, advanced_rng)
+    control = RoverControl("hold")  # parked, so the drone comes and catches it
+    while stepped.outcome is None:
+        stepped = world.step(stepped, control, stepped_rng).state
+        advanced = world.advance(advanced, control, advanced_rng)
+        assert advanced == stepped
+    assert stepped.outcome == "captured"
+    assert advanced_rng.random() == stepped_rng.random()
+    with pytest.raises(ValueError, match="over"):
+        world.advance(advanced, control, advanced_rng)
