@@ -1,6 +1,7 @@
 """How well each configuration protects the rover, world by world, on held-out seeds. Last line: one JSON object.
 
     python bench/efficacy.py [--seed S] [--sets K] [--workers N] [--worlds fast,pair,...] [--evade-speed V]
+                             [--dwell-backoff FACTOR,WINDOW_S,MAX_DWELL_S]
 
 Runs every campaign of config/campaigns/efficacy/ (C, the paper's A and B,
 guardian's own preset) on seed S, which no preset was tuned on (the
@@ -10,7 +11,7 @@ relative failures (captured where C reached the goal), goals, and the
 median delivery time of encounters no threat came within 5 m of, and the
 mean number of behaviour changes per encounter. ``--evade-speed 1.0`` runs
 guardian's preset with evade capped at the paper's 2v instead of the rover's
-maximum (2 m/s).
+maximum (2 m/s). ``--dwell-backoff 2,20,30`` runs it with trigger.dwell_backoff on (off in the preset).
 Target on a 2-core machine: all seven worlds at 1,000 sets within 3 minutes.
 """
 
@@ -36,14 +37,26 @@ HELD_OUT_SEED = 20261220  # no preset or parameter was tuned on it, nor was anyt
 # (20261217, 20261218 and 20261219 each measured an earlier version of the preset once)
 
 
-def with_evade_speed(campaign: Campaign, speed: float) -> Campaign:
-    """The campaign with its own presets' evade speed set to ``speed`` (validated as the file would be)."""
+def with_preset_changes(campaign: Campaign, evade_speed: float | None, dwell_backoff: dict | None) -> Campaign:
+    """The campaign with its own presets' evade speed and dwell backoff set (validated as the file would be)."""
     presets = []
     for name, guardian in campaign.presets:
         data = guardian.model_dump()
-        data["behaviours"]["evade"]["speed_mps"] = speed
+        if evade_speed is not None:
+            data["behaviours"]["evade"]["speed_mps"] = evade_speed
+        if dwell_backoff is not None:
+            data["trigger"]["dwell_backoff"] = dwell_backoff
         presets.append((name, GuardianConfig.model_validate(data)))
     return replace(campaign, presets=tuple(presets))
+
+
+def dwell_backoff(text: str) -> dict:
+    """``FACTOR,WINDOW_S,MAX_DWELL_S`` as trigger.dwell_backoff."""
+    try:
+        factor, window, longest = (float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"want FACTOR,WINDOW_S,MAX_DWELL_S (e.g. 2,20,30), not {text!r}") from None
+    return {"factor": factor, "window_s": window, "max_dwell_s": longest}
 
 
 def world_row(cells: dict) -> dict:
@@ -83,6 +96,8 @@ def main() -> None:
     parser.add_argument("--worlds", default=",".join(WORLDS), help="comma-separated subset of the suite")
     parser.add_argument("--evade-speed", type=float, default=None,
                         help="behaviours.evade.speed_mps for the preset (default: the preset's, the rover's maximum)")
+    parser.add_argument("--dwell-backoff", type=dwell_backoff, default=None, metavar="FACTOR,WINDOW_S,MAX_DWELL_S",
+                        help="trigger.dwell_backoff for the preset (default: the preset's, off)")
     args = parser.parse_args()
     names = [w for w in args.worlds.split(",") if w]
     unknown = [w for w in names if not (SUITE / f"{w}.toml").exists()]
@@ -92,12 +107,13 @@ def main() -> None:
     worlds = {}
     for name in names:
         campaign = load_campaign(SUITE / f"{name}.toml", sets=args.sets, seed=args.seed)
-        if args.evade_speed is not None:
-            campaign = with_evade_speed(campaign, args.evade_speed)
+        if args.evade_speed is not None or args.dwell_backoff is not None:
+            campaign = with_preset_changes(campaign, args.evade_speed, args.dwell_backoff)
         results, wall_s = run_campaign(campaign, workers=args.workers)
         worlds[name] = world_row(tables(results)["persistent"])
         print(show(name, worlds[name]) + f"\n{'':<10}({len(results)} encounters in {wall_s:.1f} s)\n", flush=True)
-    print(json.dumps({"seed": args.seed, "sets": args.sets, "evade_speed_mps": args.evade_speed, "worlds": worlds,
+    print(json.dumps({"seed": args.seed, "sets": args.sets, "evade_speed_mps": args.evade_speed,
+                      "dwell_backoff": args.dwell_backoff, "worlds": worlds,
                       "wall_s": round(time.perf_counter() - started, 1), "workers": args.workers}))
 
 

@@ -163,6 +163,21 @@ CONFIGURATIONS: dict[str, tuple[Behaviour, ...]] = {
 PRESET_CONFIGURATION = "preset"
 
 
+class DwellBackoffConfig(Frozen):
+    """Against chattering: a response left and re-entered over and over at the edge of its threshold.
+
+    A response entered again within ``window_s`` of the rover leaving it must run ``factor`` times
+    the dwell it had to run the time before, up to ``max_dwell_s``; entered after a quiet
+    ``window_s``, it starts again at ``min_dwell_s``. The retry backoff of networking (RFC 6298
+    section 5.5 doubles its timer on every loss) put to a state machine: each re-entry says that
+    leaving was premature. ``factor`` 1 is off (the paper's fixed dwell).
+    """
+
+    factor: float = Field(1.0, ge=1.0)
+    window_s: float = Field(30.0, gt=0)
+    max_dwell_s: float = Field(60.0, gt=0)
+
+
 class TriggerConfig(Frozen):
     enabled: tuple[Behaviour, ...] = CONFIGURATIONS["A"]
     thresholds: Thresholds = Thresholds()
@@ -170,6 +185,7 @@ class TriggerConfig(Frozen):
     min_dwell_s: float = Field(0.0, ge=0)
     # De-escalate only once risk is this far below the threshold that raised it.
     hysteresis: float = Field(0.0, ge=0)
+    dwell_backoff: DwellBackoffConfig = DwellBackoffConfig()
 
     @field_validator("enabled")
     @classmethod
@@ -185,6 +201,12 @@ class TriggerConfig(Frozen):
         for behaviour in self.enabled:
             if self.thresholds.of(behaviour) is None:
                 raise ValueError(f"behaviour '{behaviour}' is enabled but thresholds.{behaviour} is not set")
+        backoff = self.dwell_backoff
+        if backoff.factor > 1.0 and self.min_dwell_s <= 0.0:
+            raise ValueError("dwell_backoff.factor multiplies min_dwell_s, which is 0: set min_dwell_s > 0")
+        if backoff.factor > 1.0 and backoff.max_dwell_s < self.min_dwell_s:
+            raise ValueError(f"dwell_backoff.max_dwell_s ({backoff.max_dwell_s:g} s) is below min_dwell_s "
+                             f"({self.min_dwell_s:g} s)")
         return self
 
 

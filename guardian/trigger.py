@@ -11,8 +11,10 @@ this configuration does not enable, anything after ``END``) raises
 
 The rows are the whole behaviour (``describe_table`` prints them): a level
 at or above the state is taken at once (``escalation``); a lower level is
-taken once the state has run ``min_dwell_s`` and risk is ``hysteresis`` below
-the state's threshold, and the row after it keeps the state otherwise.
+taken once the state has run its dwell and risk is ``hysteresis`` below
+the state's threshold, and the row after it keeps the state otherwise. The dwell
+is ``min_dwell_s``, or with ``dwell_backoff`` longer for a response re-entered soon
+after it was left (guardian/config.py DwellBackoffConfig).
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ class Situation:
     time_in_state: float
     risk: float
     config: TriggerConfig
+    dwell_s: float  # how long this state must run before a step down: min_dwell_s, or longer after re-entries
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,9 +86,17 @@ def _step_down_limit(state: Behaviour, config: TriggerConfig) -> float:
     return config.thresholds.of(state) - config.hysteresis
 
 
+def _dwell(config: TriggerConfig) -> str:
+    backoff = config.dwell_backoff
+    if backoff.factor == 1.0:
+        return f"{config.min_dwell_s:g} s"
+    return (f"dwell ({config.min_dwell_s:g} s, x{backoff.factor:g} on a re-entry within {backoff.window_s:g} s "
+            f"of leaving, up to {backoff.max_dwell_s:g} s)")
+
+
 def _dwell_elapsed_and_below_hysteresis(s: Situation) -> bool:
     # Negated comparisons, so that a NaN risk or time decides as it always has (it steps down).
-    dwell_elapsed = not s.time_in_state < s.config.min_dwell_s
+    dwell_elapsed = not s.time_in_state < s.dwell_s
     return dwell_elapsed and not s.risk >= _step_down_limit(s.state, s.config)
 
 
@@ -97,13 +108,13 @@ ESCALATION = Guard(
 STEP_DOWN = Guard(
     "dwell_elapsed_and_below_hysteresis",
     _dwell_elapsed_and_below_hysteresis,
-    lambda state, c: f"t_in_state >= {c.min_dwell_s:g} s and risk < {_step_down_limit(state, c):g}",
+    lambda state, c: f"t_in_state >= {_dwell(c)} and risk < {_step_down_limit(state, c):g}",
 )
 # The complement of STEP_DOWN, so that every step-down event has a row that passes.
 HELD = Guard(
     "held_by_dwell_or_hysteresis",
     lambda s: not _dwell_elapsed_and_below_hysteresis(s),
-    lambda state, c: f"t_in_state < {c.min_dwell_s:g} s or risk >= {_step_down_limit(state, c):g}",
+    lambda state, c: f"t_in_state < {_dwell(c)} or risk >= {_step_down_limit(state, c):g}",
 )
 
 
@@ -159,6 +170,9 @@ class Trigger:
         self.state: State = Behaviour.GOAL
         self.entered_t = 0.0
         self.changes: list[BehaviourChange] = []
+        self.dwell_s = config.min_dwell_s  # the present state's
+        self.left_t: dict[State, float] = {}  # when each state was last left
+        self.dwells: dict[State, float] = {}  # the dwell each state had the last time it was entered
 
     def classify(self, risk: float) -> Behaviour:
         """The level the thresholds name for ``risk``; whether the state follows is the table's business."""
@@ -175,15 +189,30 @@ class Trigger:
         if rows[0].guard is ALWAYS:
             row = rows[0]  # the level the state already has (or END): no situation to weigh, every decision
         else:
-            situation = Situation(self.state, event, t - self.entered_t, risk, self.config)
+            situation = Situation(self.state, event, t - self.entered_t, risk, self.config, self.dwell_s)
             row = next((row for row in rows if row.guard(situation)), None)
         if row is None:
             raise TriggerError(f"no guard passed for event {event!s} in state {self.state!s}")
         if row.next_state != self.state:
             self.changes.append(BehaviourChange(t, self.state, row.next_state, risk))
+            self.left_t[self.state] = t
             self.state = row.next_state
             self.entered_t = t
+            self.dwell_s = self._dwell_on_entering(row.next_state, t)
         return self.state
+
+    def _dwell_on_entering(self, state: State, t: float) -> float:
+        """min_dwell_s, or with dwell_backoff the last dwell times its factor when ``state`` was left
+        less than its window ago (guardian/config.py DwellBackoffConfig)."""
+        backoff = self.config.dwell_backoff
+        if backoff.factor == 1.0:
+            return self.config.min_dwell_s
+        left = self.left_t.get(state)
+        dwell = self.config.min_dwell_s
+        if left is not None and t - left <= backoff.window_s:
+            dwell = min(backoff.max_dwell_s, self.dwells.get(state, dwell) * backoff.factor)
+        self.dwells[state] = dwell
+        return dwell
 
     def update(self, t: float, risk: float) -> State:
         """Classify ``risk`` and send that level; a state with no rows (DONE) takes no more decisions."""

@@ -106,6 +106,37 @@ def test_dwell_delays_stepping_down_but_never_escalation():
     assert trigger.update(4.6, 0.0) is Behaviour.GOAL
 
 
+def test_dwell_backoff_doubles_the_dwell_of_a_response_re_entered_soon_and_resets_after_a_quiet_window():
+    trigger = Trigger(TriggerConfig(
+        enabled=CONFIGURATIONS["B"], min_dwell_s=3.0,
+        dwell_backoff={"factor": 2.0, "window_s": 10.0, "max_dwell_s": 10.0},
+    ))
+
+    def entered_and_left(entered: float) -> float:
+        """Flee at ``entered``, then risk 0 every 0.1 s: how long flee ran."""
+        assert trigger.update(entered, 25.0) is Behaviour.FLEE
+        t = entered
+        while trigger.update(round(t, 6), 0.0) is Behaviour.FLEE:
+            t += 0.1
+        return round(t - entered, 6)
+
+    assert entered_and_left(0.0) == 3.0  # first entry: min_dwell_s
+    assert entered_and_left(5.0) == 6.0  # re-entered 2 s after leaving: twice the last dwell
+    assert entered_and_left(12.0) == 10.0  # 12 s would be 6 x 2: capped at max_dwell_s
+    assert entered_and_left(22.5) == 10.0  # still within the window: stays at the cap
+    assert entered_and_left(50.0) == 3.0  # 17.5 s after leaving, past the 10 s window: back to the minimum
+    assert "x2 on a re-entry within 10 s of leaving, up to 10 s" in trigger.describe()
+
+
+def test_dwell_backoff_needs_a_dwell_to_multiply():
+    with pytest.raises(ValueError, match="min_dwell_s, which is 0"):
+        TriggerConfig(dwell_backoff={"factor": 2.0})
+    with pytest.raises(ValueError, match="below min_dwell_s"):
+        TriggerConfig(min_dwell_s=5.0, dwell_backoff={"factor": 2.0, "max_dwell_s": 4.0})
+    with pytest.raises(ValueError):
+        TriggerConfig(min_dwell_s=1.0, dwell_backoff={"factor": 0.5})
+
+
 def test_hysteresis_holds_a_behaviour_until_risk_is_clearly_below():
     trigger = Trigger(TriggerConfig(hysteresis=2.0))
     trigger.update(0.0, 21.0)
@@ -199,12 +230,21 @@ def test_hand_worked_sequence_of_escalation_dwell_and_hysteresis():
 def rules_in_words(config: TriggerConfig, steps: list[tuple[float, float]]) -> list[Behaviour]:
     """The trigger's rules as plain if/else, independent of the table."""
     thresholds = {b: config.thresholds.of(b) for b in config.enabled} | {Behaviour.GOAL: float("-inf")}
+    backoff = config.dwell_backoff
     state, entered_t, states = Behaviour.GOAL, 0.0, []
+    dwell, left, last_dwell = config.min_dwell_s, {}, {}
     for t, risk in steps:
         level = max((b for b in thresholds if risk >= thresholds[b]), key=thresholds.get, default=Behaviour.GOAL)
         stepping_down = thresholds[level] < thresholds[state]
-        held = t - entered_t < config.min_dwell_s or risk >= thresholds[state] - config.hysteresis
+        held = t - entered_t < dwell or risk >= thresholds[state] - config.hysteresis
         if level is not state and not (stepping_down and held):
+            left[state] = t
+            # Re-entered within the window: the last dwell times the factor, capped; else the minimum.
+            if level in left and t - left[level] <= backoff.window_s:
+                dwell = min(backoff.max_dwell_s, last_dwell.get(level, config.min_dwell_s) * backoff.factor)
+            else:
+                dwell = config.min_dwell_s
+            last_dwell[level] = dwell
             state, entered_t = level, t
         states.append(state)
     return states
@@ -213,9 +253,12 @@ def rules_in_words(config: TriggerConfig, steps: list[tuple[float, float]]) -> l
 @pytest.mark.parametrize("seed", range(20))
 def test_the_table_decides_as_the_rules_say_over_random_risk_sequences(seed):
     rng = random.Random(seed)
+    min_dwell = rng.choice([0.0, 1.0, 3.0])
+    backoff = {"factor": rng.choice([1.5, 2.0, 3.0]), "window_s": rng.choice([5.0, 30.0]),
+               "max_dwell_s": rng.choice([4.0, 20.0])} if min_dwell and seed % 2 else {}
     config = TriggerConfig(
-        enabled=CONFIGURATIONS[rng.choice("ABC")], min_dwell_s=rng.choice([0.0, 1.0, 3.0]),
-        hysteresis=rng.choice([0.0, 2.0, 3.0]),
+        enabled=CONFIGURATIONS[rng.choice("ABC")], min_dwell_s=min_dwell,
+        hysteresis=rng.choice([0.0, 2.0, 3.0]), dwell_backoff=backoff,
     )
     t, steps = 0.0, []
     for _ in range(200):
