@@ -13,6 +13,9 @@ client, and counts). Each rate is the best of K runs (default 3), so a busy mach
 Targets on a 2-core machine: Dask within 15 % of the process pool, efficiency at 2 workers at
 least 0.8, RSS under 300 MB, and at least 210 encounters per second on one worker, no slower
 than sim.campaign.run_campaign (the loop before the executors; measured beside it, within 3 %).
+The 210 was measured before the paper's world was calibrated to the authors' logs, so one
+worker is also timed on that world (config/campaigns/paper-uncalibrated.toml), beside each
+world's mean simulated seconds per encounter.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ from sim.campaign import load_campaign, run_campaign  # noqa: E402
 from sim.executors import DaskExecutor, PoolExecutor, stream_campaign  # noqa: E402
 
 PAPER = ROOT / "config/campaigns/paper.toml"
+# The same campaign in the world before its calibration to the authors' logs: the workload the
+# one-worker target (about 210/s) was measured on. The calibrated world's encounters are longer.
+PAPER_UNCALIBRATED = ROOT / "config/campaigns/paper-uncalibrated.toml"
 TARGET_DASK_VS_POOL = 0.85
 TARGET_EFFICIENCY_2 = 0.8
 TARGET_RSS_MB = 300.0
@@ -61,6 +67,12 @@ def best_baseline_rate(campaign, repeat: int) -> float:
         print(f"run_campaign x1 run {attempt + 1}: {len(results)} encounters in {wall:.2f} s", file=sys.stderr)
         best = max(best, len(results) / wall)
     return best
+
+
+def mean_simulated_s(campaign) -> float:
+    """Simulated seconds per encounter: what an encounter costs grows with it."""
+    results, _ = run_campaign(campaign, workers=1)
+    return round(sum(r.end_time_s for r in results) / len(results), 2)
 
 
 def client_rss_mb(encounters: int, workers: int) -> tuple[float, float]:
@@ -96,8 +108,10 @@ def main() -> None:
     campaign = load_campaign(PAPER)
     workers = args.workers
     baseline_1 = best_baseline_rate(campaign, args.repeat)
+    uncalibrated = load_campaign(PAPER_UNCALIBRATED)
     with PoolExecutor(1) as pool:
         pool_1 = best_rate(pool, campaign, args.repeat, "pool x1")
+        pool_1_uncalibrated = best_rate(pool, uncalibrated, args.repeat, "pool x1, uncalibrated world")
     with PoolExecutor(workers) as pool:
         best_rate(pool, campaign, 1, f"pool x{workers} warm-up")  # forks and first imports, as a cluster start
         pool_n = best_rate(pool, campaign, args.repeat, f"pool x{workers}")
@@ -121,6 +135,8 @@ def main() -> None:
         "dask_1_encounters_per_s": round(dask_1, 1),
         "dask_vs_pool": round(dask_n / pool_n, 3),
         "run_campaign_1_encounters_per_s": round(baseline_1, 1),
+        "pool_1_encounters_per_s_uncalibrated_world": round(pool_1_uncalibrated, 1),
+        "mean_simulated_s": {"paper": mean_simulated_s(campaign), "uncalibrated": mean_simulated_s(uncalibrated)},
         "rss_encounters": args.rss_encounters,
         "worker_hours_per_million": round(1e6 / (per_worker * 3600), 2),
         "targets_met": {
@@ -128,6 +144,7 @@ def main() -> None:
             "efficiency_2_at_least_0.8": efficiency >= TARGET_EFFICIENCY_2,
             "rss_under_300_mb": rss_mb < TARGET_RSS_MB,
             "one_worker_at_least_210": pool_1 >= TARGET_ONE_WORKER,
+            "one_worker_at_least_210_on_the_world_it_was_set_on": pool_1_uncalibrated >= TARGET_ONE_WORKER,
             "one_worker_not_slower_than_run_campaign": pool_1 >= 0.97 * baseline_1,
         },
     }

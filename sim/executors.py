@@ -42,6 +42,15 @@ MIN_BLOCK_ENCOUNTERS = 8
 #: held back for order (behind a slow or recomputed block) stay a handful.
 WINDOW_PER_WORKER = 4
 CONNECT_TIMEOUT_S = 10.0
+#: Dask settings for the workers of a LocalCluster this process starts (see the README for workers
+#: started by hand): the statistical profiler samples every thread's stack every 10 ms (for the
+#: dashboard, which a campaign does not open), and the system and memory monitors wake every 0.5 s
+#: and 0.1 s. Measured on the paper campaign, 2 workers: about 4 % more encounters per second.
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 class ExecutorError(RuntimeError):
@@ -161,9 +170,15 @@ class DaskExecutor:
             if local is not None:
                 import logging
 
-                # One thread per worker process: encounters are pure Python and hold the GIL.
-                self._cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
-                                             host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+                import dask
+
+                # One thread per worker process: encounters are pure Python and hold the GIL. The
+                # workers' own housekeeping shares that GIL, so what a campaign does not use is turned
+                # down (each nanny hands its worker the config it was made with, restarts included).
+                with dask.config.set(QUIET_WORKERS):
+                    self._cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
+                                                 host="127.0.0.1", dashboard_address=None,
+                                                 silence_logs=logging.ERROR)
                 self.client = Client(self._cluster, timeout=connect_timeout_s)
             else:
                 self.client = Client(address, timeout=connect_timeout_s)
