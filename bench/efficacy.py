@@ -27,6 +27,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from pydantic import ValidationError  # noqa: E402
+
 from guardian.config import GuardianConfig  # noqa: E402
 from sim.campaign import Campaign, default_workers, load_campaign, run_campaign  # noqa: E402
 from sim.metrics import tables  # noqa: E402
@@ -108,7 +110,11 @@ def main() -> None:
     for name in names:
         campaign = load_campaign(SUITE / f"{name}.toml", sets=args.sets, seed=args.seed)
         if args.evade_speed is not None or args.dwell_backoff is not None:
-            campaign = with_preset_changes(campaign, args.evade_speed, args.dwell_backoff)
+            try:
+                campaign = with_preset_changes(campaign, args.evade_speed, args.dwell_backoff)
+            except ValidationError as error:
+                parser.error(f"the preset refuses --evade-speed / --dwell-backoff: "
+                             f"{error.errors()[0]['msg']} ({'.'.join(map(str, error.errors()[0]['loc']))})")
         results, wall_s = run_campaign(campaign, workers=args.workers)
         worlds[name] = world_row(tables(results)["persistent"])
         print(show(name, worlds[name]) + f"\n{'':<10}({len(results)} encounters in {wall_s:.1f} s)\n", flush=True)

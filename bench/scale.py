@@ -59,14 +59,18 @@ def best_rate(executor, campaign, repeat: int, label: str) -> float:
     return best
 
 
-def best_baseline_rate(campaign, repeat: int) -> float:
-    """One worker through sim.campaign.run_campaign, the loop campaigns ran in before the executors."""
-    best = 0.0
-    for attempt in range(repeat):
-        results, wall = run_campaign(campaign, workers=1)
-        print(f"run_campaign x1 run {attempt + 1}: {len(results)} encounters in {wall:.2f} s", file=sys.stderr)
-        best = max(best, len(results) / wall)
-    return best
+def best_one_worker_rates(campaign, repeat: int) -> tuple[float, float]:
+    """One worker through sim.campaign.run_campaign (the loop campaigns ran in before the executors) and
+    through the one-worker pool, runs taken in turn, so that a machine speeding up or slowing down over
+    the minutes they take (it does, by several per cent) weighs on both alike; the best of each."""
+    baseline = pooled = 0.0
+    with PoolExecutor(1) as pool:
+        for attempt in range(repeat):
+            results, wall = run_campaign(campaign, workers=1)
+            print(f"run_campaign x1 run {attempt + 1}: {len(results)} encounters in {wall:.2f} s", file=sys.stderr)
+            baseline = max(baseline, len(results) / wall)
+            pooled = max(pooled, best_rate(pool, campaign, 1, f"pool x1 run {attempt + 1} of"))
+    return baseline, pooled
 
 
 def mean_simulated_s(campaign) -> float:
@@ -107,10 +111,9 @@ def main() -> None:
         return
     campaign = load_campaign(PAPER)
     workers = args.workers
-    baseline_1 = best_baseline_rate(campaign, args.repeat)
+    baseline_1, pool_1 = best_one_worker_rates(campaign, args.repeat)
     uncalibrated = load_campaign(PAPER_UNCALIBRATED)
     with PoolExecutor(1) as pool:
-        pool_1 = best_rate(pool, campaign, args.repeat, "pool x1")
         pool_1_uncalibrated = best_rate(pool, uncalibrated, args.repeat, "pool x1, uncalibrated world")
     with PoolExecutor(workers) as pool:
         best_rate(pool, campaign, 1, f"pool x{workers} warm-up")  # forks and first imports, as a cluster start
