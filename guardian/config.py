@@ -353,6 +353,13 @@ class TrackingConfig(Frozen):
     deletion_time_s: float = Field(5.0, gt=0)  # deleted after this long with no update
     max_position_sigma_m: float = Field(25.0, gt=0)  # ... or when the position is this uncertain
     gate_chi2: float = Field(16.27, gt=0)  # squared Mahalanobis gate: chi-square, 3 dof, P = 0.999
+    # A confirmed track on the ground (at most still_max_height_m above home) whose velocity is not
+    # significantly different from zero (v' P_v^-1 v below this chi-square, 3 dof; 7.81 is P = 0.95)
+    # reports zero velocity, so a landed drone read through noise does not look like one on the move.
+    # Airborne tracks keep their velocity: the test would hide the first second of a chase. None:
+    # every track's filter velocity as it is.
+    still_chi2: float | None = Field(None, gt=0)
+    still_max_height_m: float = Field(0.5, ge=0)  # as risk.closing.airborne_height_m's default
     max_range_m: float = Field(10_000.0, gt=0)  # a position further from home is refused as absurd
 
     @field_validator("measurement_sigma_m", mode="before")

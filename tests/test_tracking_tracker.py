@@ -227,3 +227,50 @@ def test_an_anonymous_track_unconfirmed_for_too_long_is_dropped():
     assert len(tracker.tracks) == 1
     tracker.positions(1.6)
     assert tracker.tracks == {} and tracker.events["deleted_unconfirmed"] == 1
+
+
+def landed(_t):
+    """A drone on the ground, 12 m from home."""
+    return np.array([12.0, 3.0, 0.0]), np.zeros(3)
+
+
+def hovering(_t):
+    """A drone holding 2 m up."""
+    return np.array([12.0, 3.0, -2.0]), np.zeros(3)
+
+
+def test_still_chi2_reports_a_landed_drone_read_through_noise_as_still():
+    """0.5 m noise at 5 Hz: the filter's velocity of a drone on the ground wanders (often over 0.3 m/s);
+    with still_chi2 it reads zero whenever it is not significant and the track is on the ground, and
+    never otherwise."""
+    plain, still = CONFIG, CONFIG.model_copy(update={"still_chi2": 7.81})
+    wander, zeros = [], 0
+    for seed in range(5):
+        trackers = Tracker(plain), Tracker(still)
+        for tracker in trackers:
+            rng = np.random.default_rng(seed)  # the same readings for both
+            for k in range(101):
+                t = k / 5
+                tracker.update(ThreatPosition(t, "mavlink:7", tuple(landed(t)[0] + rng.normal(0.0, 0.5, 3)), "sim"))
+                if tracker is trackers[1] and t >= 5.0:
+                    track = tracker.latest("mavlink:7")
+                    reported = tracker.velocities(t)[track.track_id]
+                    moving_or_up = track.velocity_nis() >= 7.81 or track.height_m() > still.still_max_height_m
+                    assert reported == (track.velocity if moving_or_up else (0.0, 0.0, 0.0))
+                    zeros += reported == (0.0, 0.0, 0.0)
+                if tracker is trackers[0] and t >= 5.0:
+                    wander.append(math.hypot(*tracker.velocities(t)[tracker.latest("mavlink:7").track_id][:2]))
+    assert max(wander) > 0.3  # what the closing factor would read as a drone on the move
+    assert zeros >= 0.9 * 5 * 76  # at P = 0.95 nearly every decision reads still
+
+
+def test_still_chi2_leaves_moving_and_airborne_tracks_their_velocity():
+    still = CONFIG.model_copy(update={"still_chi2": 7.81})
+    for target in (cv_target, hovering):  # moving at 2 m/s; holding 2 m up (the start of a chase must show)
+        tracker, rng = Tracker(still), np.random.default_rng(3)
+        feed_identified(tracker, rng, until=10.0, target=target)
+        track = tracker.latest("mavlink:7")
+        assert tracker.velocities(10.0)[track.track_id] == track.velocity
+    assert math.hypot(*track.velocity[:2]) > 0.0
+    with pytest.raises(ValueError):
+        TrackingConfig(still_chi2=0.0)

@@ -45,6 +45,23 @@ class Track:
         _, _, _, vn, ve, vd = self.filter.x.tolist()
         return (vn, ve, vd)
 
+    def height_m(self) -> float:
+        """Height above home at the filter's time (NED: minus the down coordinate)."""
+        return -float(self.filter.x[2])
+
+    def velocity_nis(self) -> float:
+        """v' P_v^-1 v: how far the velocity estimate is from zero in its own uncertainty (chi-square,
+        3 dof, for a still target)."""
+        vn, ve, vd = self.velocity
+        (a, b, c), (d, e, f), (g, h, i) = self.filter.P[3:, 3:].tolist()
+        # P_v^-1 v by cofactors (P_v is symmetric positive definite), as motion.inverse_3x3 does.
+        co_a, co_b, co_c = e * i - f * h, f * g - d * i, d * h - e * g
+        det = a * co_a + b * co_b + c * co_c
+        inv = ((co_a, c * h - b * i, b * f - c * e), (co_b, a * i - c * g, c * d - a * f),
+               (co_c, b * g - a * h, a * e - b * d))
+        w = [(row[0] * vn + row[1] * ve + row[2] * vd) / det for row in inv]
+        return vn * w[0] + ve * w[1] + vd * w[2]
+
     @property
     def position_sigma_m(self) -> float:
         """The largest position standard deviation along an axis."""

@@ -48,6 +48,8 @@ from guardian.tracking.predictor import Predictor
 from guardian.tracking.track import Track
 from guardian.tracking.updater import Updater
 
+STILL: Vec3 = (0.0, 0.0, 0.0)  # the velocity a grounded track that is not significantly moving reports
+
 Detection = tuple[np.ndarray, np.ndarray]  # (z, R) of one anonymous detection
 
 
@@ -175,10 +177,16 @@ class Tracker:
         return {tid: track.position_at(t) for tid, track in self.tracks.items() if track.confirmed}
 
     def velocities(self, t: float) -> dict[str, Vec3]:
-        """Every confirmed track's velocity (constant over the extrapolation)."""
+        """Every confirmed track's velocity (constant over the extrapolation); zero for one on the ground
+        that is not significantly moving, with ``tracking.still_chi2``."""
         self._finish_scan()
         self._delete(t)
-        return {tid: track.velocity for tid, track in self.tracks.items() if track.confirmed}
+        still = self.config.still_chi2
+        if still is None:
+            return {tid: track.velocity for tid, track in self.tracks.items() if track.confirmed}
+        ground = self.config.still_max_height_m
+        return {tid: STILL if track.height_m() <= ground and track.velocity_nis() < still else track.velocity
+                for tid, track in self.tracks.items() if track.confirmed}
 
     # ------------------------------------------------------------ internals
 
