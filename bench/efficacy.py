@@ -35,8 +35,8 @@ from sim.metrics import tables  # noqa: E402
 
 SUITE = ROOT / "config/campaigns/efficacy"
 WORLDS = ("paper", "fast", "faster", "intercept", "ambush", "pair", "noisy")
-HELD_OUT_SEED = 20261220  # no preset or parameter was tuned on it, nor was anything run on it before the report
-# (20261217, 20261218 and 20261219 each measured an earlier version of the preset once)
+HELD_OUT_SEED = 20261221  # no preset or parameter was tuned on it, nor was anything run on it before the report
+# (20261217, 20261218, 20261219 and 20261220 each measured an earlier version of the preset once)
 
 
 def with_preset_changes(campaign: Campaign, evade_speed: float | None, dwell_backoff: dict | None) -> Campaign:
