@@ -47,36 +47,37 @@ TARGET_RSS_MB = 300.0
 TARGET_ONE_WORKER = 210.0
 
 
-def best_rate(executor, campaign, repeat: int, label: str) -> float:
-    best = 0.0
-    for attempt in range(repeat):
-        started = time.perf_counter()
-        run = stream_campaign(campaign, executor, None)
-        wall = time.perf_counter() - started
-        rate = run.encounters / wall
-        print(f"{label} run {attempt + 1}: {run.encounters} encounters in {wall:.2f} s ({rate:.0f}/s)", file=sys.stderr)
-        best = max(best, rate)
-    return best
+def timed_run(executor, campaign, label: str) -> tuple[float, float]:
+    """One streamed run: encounters per second, and simulated seconds per encounter (the same every run)."""
+    started = time.perf_counter()
+    run = stream_campaign(campaign, executor, None)
+    wall = time.perf_counter() - started
+    rate = run.encounters / wall
+    print(f"{label}: {run.encounters} encounters in {wall:.2f} s ({rate:.0f}/s)", file=sys.stderr)
+    return rate, round(run.sim_s / run.encounters, 2)
 
 
-def best_one_worker_rates(campaign, repeat: int) -> tuple[float, float]:
+def best_rate(executor, campaign, repeat: int, label: str) -> tuple[float, float]:
+    """The best of ``repeat`` runs' rates, and the simulated seconds per encounter."""
+    runs = [timed_run(executor, campaign, f"{label} run {attempt + 1}") for attempt in range(repeat)]
+    return max(rate for rate, _ in runs), runs[0][1]
+
+
+def best_one_worker_rates(campaign, repeat: int) -> tuple[float, float, float]:
     """One worker through sim.campaign.run_campaign (the loop campaigns ran in before the executors) and
     through the one-worker pool, runs taken in turn, so that a machine speeding up or slowing down over
-    the minutes they take (it does, by several per cent) weighs on both alike; the best of each."""
+    the minutes they take (it does, by several per cent) weighs on both alike; the best of each, and the
+    simulated seconds per encounter."""
     baseline = pooled = 0.0
+    simulated = 0.0
     with PoolExecutor(1) as pool:
         for attempt in range(repeat):
             results, wall = run_campaign(campaign, workers=1)
             print(f"run_campaign x1 run {attempt + 1}: {len(results)} encounters in {wall:.2f} s", file=sys.stderr)
             baseline = max(baseline, len(results) / wall)
-            pooled = max(pooled, best_rate(pool, campaign, 1, f"pool x1 run {attempt + 1} of"))
-    return baseline, pooled
-
-
-def mean_simulated_s(campaign) -> float:
-    """Simulated seconds per encounter: what an encounter costs grows with it."""
-    results, _ = run_campaign(campaign, workers=1)
-    return round(sum(r.end_time_s for r in results) / len(results), 2)
+            rate, simulated = timed_run(pool, campaign, f"pool x1 run {attempt + 1}")
+            pooled = max(pooled, rate)
+    return baseline, pooled, simulated
 
 
 def client_rss_mb(encounters: int, workers: int) -> tuple[float, float]:
@@ -111,17 +112,18 @@ def main() -> None:
         return
     campaign = load_campaign(PAPER)
     workers = args.workers
-    baseline_1, pool_1 = best_one_worker_rates(campaign, args.repeat)
+    baseline_1, pool_1, simulated = best_one_worker_rates(campaign, args.repeat)
     uncalibrated = load_campaign(PAPER_UNCALIBRATED)
     with PoolExecutor(1) as pool:
-        pool_1_uncalibrated = best_rate(pool, uncalibrated, args.repeat, "pool x1, uncalibrated world")
+        pool_1_uncalibrated, simulated_uncalibrated = best_rate(pool, uncalibrated, args.repeat,
+                                                                "pool x1, uncalibrated world")
     with PoolExecutor(workers) as pool:
-        best_rate(pool, campaign, 1, f"pool x{workers} warm-up")  # forks and first imports, as a cluster start
-        pool_n = best_rate(pool, campaign, args.repeat, f"pool x{workers}")
+        timed_run(pool, campaign, f"pool x{workers} warm-up")  # forks and first imports, as a cluster start
+        pool_n, _ = best_rate(pool, campaign, args.repeat, f"pool x{workers}")
     with DaskExecutor("local:1") as dask:
-        dask_1 = best_rate(dask, campaign, args.repeat, "dask x1")
+        dask_1, _ = best_rate(dask, campaign, args.repeat, "dask x1")
     with DaskExecutor(f"local:{workers}") as dask:
-        dask_n = best_rate(dask, campaign, args.repeat, f"dask x{workers}")
+        dask_n, _ = best_rate(dask, campaign, args.repeat, f"dask x{workers}")
     efficiency = dask_n / (workers * dask_1)
     rss_mb, rss_wall = client_rss_mb(args.rss_encounters, workers)
     print(f"client RSS after {args.rss_encounters} encounters on {workers} Dask workers: {rss_mb:.0f} MB "
@@ -139,7 +141,7 @@ def main() -> None:
         "dask_vs_pool": round(dask_n / pool_n, 3),
         "run_campaign_1_encounters_per_s": round(baseline_1, 1),
         "pool_1_encounters_per_s_uncalibrated_world": round(pool_1_uncalibrated, 1),
-        "mean_simulated_s": {"paper": mean_simulated_s(campaign), "uncalibrated": mean_simulated_s(uncalibrated)},
+        "mean_simulated_s": {"paper": simulated, "uncalibrated": simulated_uncalibrated},
         "rss_encounters": args.rss_encounters,
         "worker_hours_per_million": round(1e6 / (per_worker * 3600), 2),
         "targets_met": {
