@@ -170,9 +170,9 @@ class Trigger:
         self.state: State = Behaviour.GOAL
         self.entered_t = 0.0
         self.changes: list[BehaviourChange] = []
-        self.dwell_s = config.min_dwell_s  # the present state's
         self.left_t: dict[State, float] = {}  # when each state was last left
-        self.dwells: dict[State, float] = {}  # the dwell each state had the last time it was entered
+        # The dwell each state had the last time it was entered, where it was not min_dwell_s's.
+        self.dwells: dict[State, float] = {}
 
     def classify(self, risk: float) -> Behaviour:
         """The level the thresholds name for ``risk``; whether the state follows is the table's business."""
@@ -189,7 +189,8 @@ class Trigger:
         if rows[0].guard is ALWAYS:
             row = rows[0]  # the level the state already has (or END): no situation to weigh, every decision
         else:
-            situation = Situation(self.state, event, t - self.entered_t, risk, self.config, self.dwell_s)
+            situation = Situation(self.state, event, t - self.entered_t, risk, self.config,
+                                  self.dwells.get(self.state, self.config.min_dwell_s))
             row = next((row for row in rows if row.guard(situation)), None)
         if row is None:
             raise TriggerError(f"no guard passed for event {event!s} in state {self.state!s}")
@@ -198,21 +199,18 @@ class Trigger:
             self.left_t[self.state] = t
             self.state = row.next_state
             self.entered_t = t
-            self.dwell_s = self._dwell_on_entering(row.next_state, t)
+            if self.config.dwell_backoff.factor != 1.0:
+                self._back_off(row.next_state, t)
         return self.state
 
-    def _dwell_on_entering(self, state: State, t: float) -> float:
-        """min_dwell_s, or with dwell_backoff the last dwell times its factor when ``state`` was left
-        less than its window ago (guardian/config.py DwellBackoffConfig)."""
-        backoff = self.config.dwell_backoff
-        if backoff.factor == 1.0:
-            return self.config.min_dwell_s
+    def _back_off(self, state: State, t: float) -> None:
+        """``state``'s dwell on entering it: the last one times dwell_backoff's factor when ``state`` was
+        left less than its window ago, else min_dwell_s (guardian/config.py DwellBackoffConfig)."""
+        backoff, dwell = self.config.dwell_backoff, self.config.min_dwell_s
         left = self.left_t.get(state)
-        dwell = self.config.min_dwell_s
         if left is not None and t - left <= backoff.window_s:
             dwell = min(backoff.max_dwell_s, self.dwells.get(state, dwell) * backoff.factor)
         self.dwells[state] = dwell
-        return dwell
 
     def update(self, t: float, risk: float) -> State:
         """Classify ``risk`` and send that level; a state with no rows (DONE) takes no more decisions."""

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from guardian.events import Vec3
-from guardian.tracking.motion import TrackFilter
+from guardian.tracking.motion import TrackFilter, inverse_3x3
 
 
 class Status(StrEnum):
@@ -52,15 +52,8 @@ class Track:
     def velocity_nis(self) -> float:
         """v' P_v^-1 v: how far the velocity estimate is from zero in its own uncertainty (chi-square,
         3 dof, for a still target)."""
-        vn, ve, vd = self.velocity
-        (a, b, c), (d, e, f), (g, h, i) = self.filter.P[3:, 3:].tolist()
-        # P_v^-1 v by cofactors (P_v is symmetric positive definite), as motion.inverse_3x3 does.
-        co_a, co_b, co_c = e * i - f * h, f * g - d * i, d * h - e * g
-        det = a * co_a + b * co_b + c * co_c
-        inv = ((co_a, c * h - b * i, b * f - c * e), (co_b, a * i - c * g, c * d - a * f),
-               (co_c, b * g - a * h, a * e - b * d))
-        w = [(row[0] * vn + row[1] * ve + row[2] * vd) / det for row in inv]
-        return vn * w[0] + ve * w[1] + vd * w[2]
+        velocity = self.filter.x[3:]
+        return float(velocity @ inverse_3x3(self.filter.P[3:, 3:]) @ velocity)
 
     @property
     def position_sigma_m(self) -> float:
